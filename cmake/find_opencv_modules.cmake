@@ -1,0 +1,23 @@
+# OpenCV's CMake config ships only in Debian's libopencv-dev, which drags in every module (113 more
+# packages). We link four, so we accept the config when present and otherwise find the per-module
+# -dev packages (libopencv-{core,imgproc,imgcodecs,videoio}-dev) directly.
+find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio)
+if(OpenCV_FOUND)
+  add_library(handsplat_opencv INTERFACE)
+  target_include_directories(handsplat_opencv SYSTEM INTERFACE ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(handsplat_opencv INTERFACE ${OpenCV_LIBS})
+  return()
+endif()
+find_path(HANDSPLAT_OPENCV_INCLUDE opencv2/core.hpp PATH_SUFFIXES opencv4)
+if(NOT HANDSPLAT_OPENCV_INCLUDE)
+  message(FATAL_ERROR "OpenCV headers not found: install libopencv-core-dev (run tools/setup.sh)")
+endif()
+add_library(handsplat_opencv INTERFACE)
+target_include_directories(handsplat_opencv SYSTEM INTERFACE "${HANDSPLAT_OPENCV_INCLUDE}")
+foreach(module IN ITEMS core imgproc imgcodecs videoio)
+  find_library(HANDSPLAT_OPENCV_${module} opencv_${module})
+  if(NOT HANDSPLAT_OPENCV_${module})
+    message(FATAL_ERROR "libopencv_${module} not found: install libopencv-${module}-dev (run tools/setup.sh)")
+  endif()
+  target_link_libraries(handsplat_opencv INTERFACE "${HANDSPLAT_OPENCV_${module}}")
+endforeach()

@@ -1,0 +1,23 @@
+// Subcommands of the `handsplat` executable. Each lives in its own cmd_<name>.cpp and adds itself
+// to the app; main.cpp calls every register function and owns the single catch cascade.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+
+namespace handsplat::cli {
+
+// Options every device-using command shares.
+struct GlobalOptions {
+  std::string device;    // --device / HANDSPLAT_DEVICE
+  bool profile = false;  // --profile: print per-kernel device time at the end
+};
+
+// A command's action runs after parsing; it returns the process exit code.
+using Action = std::function<int()>;
+
+void register_devices(CLI::App& app, GlobalOptions& global, Action& action);
+
+}  // namespace handsplat::cli

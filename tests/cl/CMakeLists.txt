@@ -1,0 +1,5 @@
+handsplat_add_test(cl.runtime SOURCES test_runtime.cpp LIBS handsplat_cl)
+handsplat_add_test(cl.errors SOURCES test_errors.cpp LIBS handsplat_cl)
+handsplat_add_test(cl.cache SOURCES test_cache.cpp LIBS handsplat_cl)
+add_test(NAME cli.devices COMMAND handsplat_cli devices)
+set_tests_properties(cli.devices PROPERTIES PASS_REGULAR_EXPRESSION "Device 0:0.*type +CPU")

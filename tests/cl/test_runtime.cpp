@@ -1,0 +1,122 @@
+// Runtime round trip: axpy against a CPU loop at ragged sizes, empty launches, size validation,
+// profiling, and the device-choice rule.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <random>
+
+#include "handsplat/cl/buffer.hpp"
+#include "handsplat/cl/device.hpp"
+#include "support/cl_fixture.hpp"
+
+namespace handsplat::test {
+namespace {
+
+class Runtime : public ClTest {};
+
+constexpr size_t kWorkGroup = 64;
+
+void run_axpy(ocl::Context& ctx, ocl::Queue& q, size_t n, float a, std::vector<float>& x, std::vector<float>& y) {
+  ocl::Kernel k(ctx.program("util/axpy.cl"), "axpy");
+  ocl::DeviceBuffer<float> dx(ctx, q, x), dy(ctx, q, y);
+  k.args(static_cast<cl_uint>(n), a, dx.get(), dy.get());
+  q.launch(k, cl::NDRange(ocl::round_up((n + 15) / 16, kWorkGroup)), cl::NDRange(kWorkGroup));
+  y = dy.read(q);
+}
+
+TEST_F(Runtime, AxpyMatchesCpuAtRaggedSizes) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  for (size_t n : {size_t{0}, size_t{1}, size_t{15}, size_t{16}, size_t{17}, kWorkGroup * 16 - 1, kWorkGroup * 16 + 1,
+                   size_t{100003}}) {
+    std::vector<float> x(n), y(n);
+    for (auto& v : x) v = u(rng);
+    for (auto& v : y) v = u(rng);
+    const float a = 0.37f;
+    std::vector<float> want(n);
+    for (size_t i = 0; i < n; ++i) want[i] = a * x[i] + y[i];
+    run_axpy(ctx_, queue_, n, a, x, y);
+    ASSERT_EQ(y.size(), n);
+    for (size_t i = 0; i < n; ++i) ASSERT_NEAR(y[i], want[i], 1e-6f) << "n=" << n << " i=" << i;
+  }
+}
+
+TEST_F(Runtime, ZeroSizeLaunchIsANoOp) {
+  ocl::Kernel k(ctx_.program("util/axpy.cl"), "axpy");
+  ocl::DeviceBuffer<float> empty(ctx_, 0);
+  EXPECT_EQ(empty.size(), 0u);
+  k.args(cl_uint{0}, 1.f, empty.get(), empty.get());
+  EXPECT_NO_THROW(queue_.launch(k, cl::NDRange(0), cl::NDRange(kWorkGroup)));
+  EXPECT_TRUE(empty.read(queue_).empty());
+}
+
+TEST_F(Runtime, GlobalSizeMustDivideByWorkGroup) {
+  ocl::Kernel k(ctx_.program("util/axpy.cl"), "axpy");
+  ocl::DeviceBuffer<float> b(ctx_, 100);
+  k.args(cl_uint{100}, 1.f, b.get(), b.get());
+  try {
+    queue_.launch(k, cl::NDRange(100), cl::NDRange(kWorkGroup));
+    FAIL() << "expected ClError";
+  } catch (const ocl::ClError& e) {
+    EXPECT_EQ(e.code(), CL_INVALID_WORK_GROUP_SIZE);
+    EXPECT_NE(std::string(e.what()).find("axpy"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(Runtime, WriteBeyondSizeIsRejected) {
+  ocl::DeviceBuffer<float> b(ctx_, 4);
+  std::vector<float> five(5, 1.f);
+  EXPECT_THROW(b.write(queue_, five), std::length_error);
+}
+
+TEST_F(Runtime, ProfilerTimesLaunchesByName) {
+  ocl::Profiler profiler;
+  queue_.set_profiler(&profiler);
+  std::vector<float> x(4096, 1.f), y(4096, 2.f);
+  for (int i = 0; i < 3; ++i) run_axpy(ctx_, queue_, x.size(), 1.f, x, y);
+  queue_.set_profiler(nullptr);
+  const auto timings = profiler.collect();
+  ASSERT_EQ(timings.size(), 1u);
+  EXPECT_EQ(timings[0].name, "axpy");
+  EXPECT_EQ(timings[0].count, 3u);
+  EXPECT_GT(timings[0].total_ms, 0.0);
+  EXPECT_NE(profiler.report().find("axpy"), std::string::npos);
+}
+
+TEST(DeviceChoice, ByIndexByNameAndDefault) {
+  const auto devices = ocl::list_devices();
+  ASSERT_FALSE(devices.empty());
+  const auto& first = devices.front().info;
+  EXPECT_EQ(ocl::select_device(first.id()).info.name, first.name);
+  std::string upper = first.name.substr(0, 6);
+  for (auto& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  EXPECT_EQ(ocl::select_device(upper).info.name, first.name);
+  EXPECT_NO_THROW(ocl::select_device(""));
+  EXPECT_FALSE(ocl::describe_devices(devices).empty());
+}
+
+TEST(DeviceChoice, UnknownChoiceListsTheDevices) {
+  const auto devices = ocl::list_devices();
+  ASSERT_FALSE(devices.empty());
+  for (const std::string spec : {"no-such-device-xyz", "9:9"}) {
+    try {
+      ocl::select_device(spec);
+      FAIL() << "expected an error for " << spec;
+    } catch (const std::runtime_error& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(spec), std::string::npos) << msg;
+      EXPECT_NE(msg.find(devices.front().info.name), std::string::npos) << msg;
+    }
+  }
+}
+
+TEST(DeviceChoice, EnvironmentVariableIsHonoured) {
+  ::setenv("HANDSPLAT_DEVICE", "no-such-device-xyz", 1);
+  EXPECT_THROW(ocl::select_device(""), std::runtime_error);
+  ::setenv("HANDSPLAT_DEVICE", "0:0", 1);
+  EXPECT_NO_THROW(ocl::select_device(""));
+  ::unsetenv("HANDSPLAT_DEVICE");
+}
+
+}  // namespace
+}  // namespace handsplat::test
