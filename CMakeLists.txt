@@ -31,6 +31,7 @@ add_library(handsplat_warnings INTERFACE)
 target_compile_options(handsplat_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${HANDSPLAT_WERROR}>:-Werror>)
 
 include(cmake/embed_kernels.cmake)
+include(cmake/area_library.cmake)
 
 add_subdirectory(kernels)
 add_subdirectory(host)
