@@ -1,0 +1,281 @@
+// Host side of the tile rasterizer: sizes buffers, sequences the kernels of kernels/raster/ and
+// kernels/sort/, and holds the one host synchronisation of a forward pass (reading the pair count
+// to size the pair buffers, together with the non-finite-input counter).
+#include "handsplat/ops/raster/rasterizer.hpp"
+
+#include <fmt/format.h>
+
+#include <bit>
+#include <cmath>
+#include <stdexcept>
+
+namespace handsplat::ops {
+namespace {
+
+constexpr size_t kGaussianGroup = 64;
+
+// Each program gets only the knobs it reads, so e.g. a new tile height does not recompile the
+// projection backward; fewer distinct programs means fewer cold compiles.
+std::string build_options(const RasterOptions& o, bool tiles, bool sh, bool batch) {
+  std::string s = fmt::format("-DCHANNELS={}", o.color.output_channels());
+  if (sh) s += fmt::format(" -DSH_DEGREE={}", o.color.kind == raster::ColorKind::kSh ? o.color.sh_degree : -1);
+  if (tiles) s += fmt::format(" -DTILE_W={} -DTILE_H={}", o.tile_width, o.tile_height);
+  if (batch) s += fmt::format(" -DBATCH={}", o.batch);
+  return s;
+}
+
+void check_options(const RasterOptions& o) {
+  if (o.tile_width != 4 && o.tile_width != 8 && o.tile_width != 16)
+    throw std::invalid_argument(fmt::format("RasterOptions.tile_width is {}, expected 4, 8 or 16", o.tile_width));
+  if (o.tile_height < 1 || o.tile_height > 64)
+    throw std::invalid_argument(fmt::format("RasterOptions.tile_height is {}, expected 1..64", o.tile_height));
+  if (o.batch < 1 || o.batch > 256)
+    throw std::invalid_argument(fmt::format("RasterOptions.batch is {}, expected 1..256", o.batch));
+  if (o.color.kind == raster::ColorKind::kSh && (o.color.sh_degree < 0 || o.color.sh_degree > 3))
+    throw std::invalid_argument(fmt::format("RasterOptions.color: SH degree {} not in 0..3", o.color.sh_degree));
+  if (o.color.kind == raster::ColorKind::kFeatures && (o.color.channels < 1 || o.color.channels > 32))
+    throw std::invalid_argument(fmt::format("RasterOptions.color: {} channels, expected 1..32", o.color.channels));
+}
+
+bool same_mode(const raster::ColorMode& a, const raster::ColorMode& b) {
+  return a.kind == b.kind && a.floats_per_gaussian() == b.floats_per_gaussian() && a.output_channels() == b.output_channels();
+}
+
+int bits_for(size_t values) {  // bits needed to represent 0 .. values-1
+  return values <= 1 ? 0 : static_cast<int>(std::bit_width(values - 1));
+}
+
+}  // namespace
+
+void validate_camera(const raster::Camera& c) {
+  auto bad = [](const std::string& what) { throw std::invalid_argument("camera: " + what); };
+  if (c.width < 1 || c.width > 16384) bad(fmt::format("width is {}, expected 1..16384", c.width));
+  if (c.height < 1 || c.height > 16384) bad(fmt::format("height is {}, expected 1..16384", c.height));
+  if (!(c.fx > 0) || !std::isfinite(c.fx)) bad(fmt::format("fx is {}, expected a finite value > 0", c.fx));
+  if (!(c.fy > 0) || !std::isfinite(c.fy)) bad(fmt::format("fy is {}, expected a finite value > 0", c.fy));
+  if (!std::isfinite(c.cx) || !std::isfinite(c.cy)) bad("cx/cy must be finite");
+  if (!(c.near > 0) || !std::isfinite(c.near)) bad(fmt::format("near is {}, expected a finite value > 0", c.near));
+  if (!c.world_to_camera.allFinite()) bad("world_to_camera has non-finite entries");
+}
+
+std::vector<float> camera_block(const raster::Camera& c) {
+  std::vector<float> b(22);
+  const Eigen::Matrix3d R = c.rotation();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) b[i * 3 + j] = static_cast<float>(R(i, j));
+  const Eigen::Vector3d t = c.translation(), pos = c.centre();
+  for (int i = 0; i < 3; ++i) {
+    b[9 + i] = static_cast<float>(t[i]);
+    b[12 + i] = static_cast<float>(pos[i]);
+  }
+  b[15] = static_cast<float>(c.fx);
+  b[16] = static_cast<float>(c.fy);
+  b[17] = static_cast<float>(c.cx);
+  b[18] = static_cast<float>(c.cy);
+  b[19] = static_cast<float>(c.near);
+  b[20] = static_cast<float>(1.3 * c.width / (2.0 * c.fx));
+  b[21] = static_cast<float>(1.3 * c.height / (2.0 * c.fy));
+  return b;
+}
+
+void DeviceGaussians::upload(const ocl::Context& ctx, ocl::Queue& q, const raster::Gaussians& g) {
+  const size_t n = g.size();
+  const size_t cf = static_cast<size_t>(g.color_mode.floats_per_gaussian());
+  auto need = [&](const std::vector<float>& v, size_t want, const char* name) {
+    if (v.size() != want)
+      throw std::invalid_argument(fmt::format("Gaussians.{} has {} floats, expected n*{} = {}", name, v.size(), want / std::max<size_t>(n, 1), want));
+  };
+  need(g.means, n * 3, "means");
+  need(g.quats, n * 4, "quats");
+  need(g.scales, n * 3, "scales");
+  need(g.colors, n * cf, "colors");
+  color_mode = g.color_mode;
+  count = n;
+  means.resize(ctx, n * 3);
+  quats.resize(ctx, n * 4);
+  scales.resize(ctx, n * 3);
+  opacities.resize(ctx, n);
+  colors.resize(ctx, n * cf);
+  means.write(q, g.means);
+  quats.write(q, g.quats);
+  scales.write(q, g.scales);
+  opacities.write(q, g.opacities);
+  colors.write(q, g.colors);
+}
+
+raster::Gaussians DeviceGaussians::download(ocl::Queue& q) const {
+  raster::Gaussians g;
+  g.color_mode = color_mode;
+  g.means = means.read(q);
+  g.quats = quats.read(q);
+  g.scales = scales.read(q);
+  g.opacities = opacities.read(q);
+  g.colors = colors.read(q);
+  return g;
+}
+
+raster::GaussianGrads DeviceGaussianGrads::download(ocl::Queue& q) const {
+  return {means.read(q), quats.read(q), scales.read(q), opacities.read(q), colors.read(q)};
+}
+
+Rasterizer::Rasterizer(ocl::Context& ctx, const RasterOptions& options) : ctx_(ctx), options_(options), scan_(ctx), sort_(ctx) {
+  check_options(options_);
+  project_ = ocl::Kernel(ctx.program("raster/project_gaussians.cl", build_options(options_, true, true, false)),
+                         "project_gaussians");
+  gather_ = ocl::Kernel(ctx.program("raster/tile_binning.cl"), "gather_tile_counts");
+  emit_ = ocl::Kernel(ctx.program("raster/tile_binning.cl"), "emit_tile_keys");
+  ranges_ = ocl::Kernel(ctx.program("raster/tile_binning.cl"), "tile_ranges");
+  forward_ = ocl::Kernel(ctx.program("raster/rasterize_forward.cl", build_options(options_, true, false, true)),
+                         "rasterize_forward");
+}
+
+void Rasterizer::ensure_backward_kernels() {
+  // Built on first use: forward-only users (rendering, evaluation) never compile them.
+  if (backward_.name().empty()) {
+    backward_ = ocl::Kernel(ctx_.program("raster/rasterize_backward.cl", build_options(options_, true, false, true)),
+                            "rasterize_backward");
+    project_backward_ = ocl::Kernel(
+        ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
+        "project_gaussians_backward");
+  }
+}
+
+void Rasterizer::forward(ocl::Queue& q, const DeviceGaussians& g, const raster::Camera& camera,
+                         std::span<const float> background, RasterFrame& f) {
+  validate_camera(camera);
+  const int C = options_.color.output_channels();
+  if (!same_mode(g.color_mode, options_.color))
+    throw std::invalid_argument("Rasterizer::forward: the Gaussians' colour mode differs from the one the rasterizer was built for");
+  if (background.size() != static_cast<size_t>(C))
+    throw std::invalid_argument(fmt::format("Rasterizer::forward: background has {} values, expected {}", background.size(), C));
+  const size_t n = g.count;
+  const int W = camera.width, H = camera.height;
+  const size_t pixels = static_cast<size_t>(W) * static_cast<size_t>(H);
+  f.width = W;
+  f.height = H;
+  f.channels = C;
+  f.gaussians = n;
+  f.tiles_x = (W + options_.tile_width - 1) / options_.tile_width;
+  f.tiles_y = (H + options_.tile_height - 1) / options_.tile_height;
+  const size_t tiles = static_cast<size_t>(f.tiles_x) * static_cast<size_t>(f.tiles_y);
+
+  f.color.resize(ctx_, pixels * C);
+  f.alpha.resize(ctx_, pixels);
+  f.depth.resize(ctx_, pixels);
+  f.final_T.resize(ctx_, pixels);
+  f.final_count.resize(ctx_, pixels);
+  f.camera.resize(ctx_, 22);
+  f.camera.write(q, camera_block(camera));
+  f.background.resize(ctx_, C);
+  f.background.write(q, background);
+  for (auto* b : {&f.xy, &f.radius}) b->resize(ctx_, n * 2);
+  f.conic.resize(ctx_, n * 3);
+  f.depths.resize(ctx_, n);
+  f.rgb.resize(ctx_, n * C);
+  f.tile_rect.resize(ctx_, n * 4);
+  for (auto* b : {&f.tiles_touched, &f.depth_keys, &f.order, &f.scratch_a, &f.scratch_b, &f.counts_sorted, &f.offsets,
+                  &f.gauss_offset})
+    b->resize(ctx_, n);
+  f.ranges.resize(ctx_, tiles * 2);
+  f.total.resize(ctx_, 1);
+  f.total.fill(q, 0u);
+
+  const cl_uint nn = static_cast<cl_uint>(n);
+  const cl::NDRange per_gaussian(ocl::round_up(n, kGaussianGroup)), group(kGaussianGroup);
+  // 1. Projection, counting Gaussians with non-finite fields.
+  f.bad_counter.resize(ctx_, 1);
+  f.bad_counter.fill(q, 0u);
+  project_.args(nn, W, H, f.camera.get(), g.means.get(), g.quats.get(), g.scales.get(), g.opacities.get(),
+                g.colors.get(), f.xy.get(), f.conic.get(), f.depths.get(), f.radius.get(), f.rgb.get(),
+                f.tile_rect.get(), f.tiles_touched.get(), f.depth_keys.get(), f.bad_counter.get());
+  q.launch(project_, per_gaussian, group);
+  {
+    cl_uint bad_count = 0;
+    ocl::guarded([&] { q.get().enqueueReadBuffer(f.bad_counter.get(), CL_FALSE, 0, sizeof(cl_uint), &bad_count); });
+    // 2. Depth order: sort the depth keys with the identity permutation (ties keep index order).
+    sort_.iota(q, f.order, n);
+    sort_.sort(q, f.depth_keys, f.order, f.scratch_a, f.scratch_b, n, 32);
+    q.finish();
+    f.bad_inputs = bad_count;
+  }
+  if (f.bad_inputs > 0)
+    throw std::runtime_error(fmt::format("rasterizer: {} of {} Gaussians have a NaN or infinite mean, rotation, scale, "
+                                         "opacity or colour (or a zero quaternion)",
+                                         f.bad_inputs, n));
+
+  // 3. Pair offsets in depth order, then the pair count (the one host synchronisation).
+  gather_.args(nn, f.order.get(), f.tiles_touched.get(), f.counts_sorted.get());
+  q.launch(gather_, per_gaussian, group);
+  if (n > 0) scan_.run(q, f.counts_sorted.get(), f.offsets.get(), n, f.total.get());
+  cl_uint pairs = 0;
+  ocl::guarded([&] { q.get().enqueueReadBuffer(f.total.get(), CL_TRUE, 0, sizeof(cl_uint), &pairs); });
+  f.pairs = pairs;
+
+  // 4. Emit (tile, emission index) pairs in depth order and sort them by tile, stably.
+  for (auto* b : {&f.pair_keys, &f.pair_vals, &f.pair_gaussian, &f.pair_scratch_k, &f.pair_scratch_v})
+    b->resize(ctx_, pairs);
+  emit_.args(nn, static_cast<cl_uint>(f.tiles_x), f.order.get(), f.offsets.get(), f.tile_rect.get(), f.pair_keys.get(),
+             f.pair_vals.get(), f.pair_gaussian.get(), f.gauss_offset.get());
+  q.launch(emit_, per_gaussian, group);
+  sort_.sort(q, f.pair_keys, f.pair_vals, f.pair_scratch_k, f.pair_scratch_v, pairs, bits_for(tiles));
+  f.ranges.fill(q, 0u);
+  ranges_.args(static_cast<cl_uint>(pairs), f.pair_keys.get(), f.ranges.get());
+  q.launch(ranges_, cl::NDRange(ocl::round_up(pairs, kGaussianGroup)), group);
+
+  // 5. Compositing: one work-group per tile, one work-item per tile row.
+  forward_.args(W, H, static_cast<cl_uint>(f.tiles_x), f.ranges.get(), f.pair_vals.get(), f.pair_gaussian.get(),
+                f.xy.get(), f.conic.get(), g.opacities.get(), f.depths.get(), f.radius.get(), f.rgb.get(),
+                f.background.get(), f.color.get(), f.alpha.get(), f.depth.get(), f.final_T.get(), f.final_count.get());
+  q.launch(forward_, cl::NDRange(f.tiles_x, static_cast<size_t>(f.tiles_y) * options_.tile_height),
+           cl::NDRange(1, options_.tile_height));
+}
+
+void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& f,
+                          const ocl::DeviceBuffer<float>& v_color, const ocl::DeviceBuffer<float>* v_alpha,
+                          const ocl::DeviceBuffer<float>* v_depth, DeviceGaussianGrads& grads) {
+  const size_t pixels = static_cast<size_t>(f.width) * static_cast<size_t>(f.height);
+  if (f.gaussians != g.count) throw std::invalid_argument("Rasterizer::backward: the frame was rendered from other Gaussians");
+  if (v_color.size() != pixels * f.channels)
+    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_color has {} floats, expected C*H*W = {}", v_color.size(), pixels * f.channels));
+  if (v_alpha && v_alpha->size() != pixels)
+    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_alpha has {} floats, expected H*W = {}", v_alpha->size(), pixels));
+  if (v_depth && v_depth->size() != pixels)
+    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_depth has {} floats, expected H*W = {}", v_depth->size(), pixels));
+  ensure_backward_kernels();
+  const size_t n = g.count;
+  const int C = f.channels;
+  const size_t partials_per_pair = static_cast<size_t>(7 + C);
+  f.partials.resize(ctx_, f.pairs * partials_per_pair);
+  grads.means.resize(ctx_, n * 3);
+  grads.quats.resize(ctx_, n * 4);
+  grads.scales.resize(ctx_, n * 3);
+  grads.opacities.resize(ctx_, n);
+  grads.colors.resize(ctx_, n * static_cast<size_t>(g.color_mode.floats_per_gaussian()));
+
+  backward_.args(f.width, f.height, static_cast<cl_uint>(f.tiles_x), cl_int{v_alpha != nullptr},
+                 cl_int{v_depth != nullptr}, f.ranges.get(), f.pair_vals.get(), f.pair_gaussian.get(), f.xy.get(),
+                 f.conic.get(), g.opacities.get(), f.depths.get(), f.radius.get(), f.rgb.get(), f.background.get(),
+                 f.final_T.get(), f.final_count.get(), v_color.get(), v_alpha ? v_alpha->get() : v_color.get(),
+                 v_depth ? v_depth->get() : v_color.get(), f.partials.get());
+  q.launch(backward_, cl::NDRange(f.tiles_x, static_cast<size_t>(f.tiles_y) * options_.tile_height),
+           cl::NDRange(1, options_.tile_height));
+  project_backward_.args(static_cast<cl_uint>(n), f.camera.get(), g.means.get(), g.quats.get(), g.scales.get(),
+                         g.colors.get(), f.conic.get(), f.tiles_touched.get(), f.gauss_offset.get(), f.partials.get(),
+                         grads.means.get(), grads.quats.get(), grads.scales.get(), grads.opacities.get(),
+                         grads.colors.get());
+  q.launch(project_backward_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));
+}
+
+HostImage Rasterizer::download(ocl::Queue& q, const RasterFrame& f) {
+  HostImage img;
+  img.width = f.width;
+  img.height = f.height;
+  img.channels = f.channels;
+  img.color = f.color.read(q);
+  img.alpha = f.alpha.read(q);
+  img.depth = f.depth.read(q);
+  img.count = f.final_count.read(q);
+  return img;
+}
+
+}  // namespace handsplat::ops

@@ -1,0 +1,107 @@
+// The differentiable tile rasterizer on the device: projection, depth sort, tile binning and
+// tile sort, forward compositing, and their backward passes, following the render contract in
+// docs/rasterizer.md exactly. One Rasterizer per host thread (kernel objects are not shareable).
+// Partners: kernels/raster/*.cl, host/ref/raster/ (double-precision reference), tests/ops/test_raster_*.cpp,
+// bench/bench_raster.cpp.
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include "handsplat/cl/buffer.hpp"
+#include "handsplat/ops/sort/radix_sort.hpp"
+#include "handsplat/raster/camera.hpp"
+#include "handsplat/raster/gaussians.hpp"
+
+namespace handsplat::ops {
+
+struct RasterOptions {
+  raster::ColorMode color = raster::ColorMode::features(3);
+  int tile_width = 16;   // pixels per tile row, held as vector lanes: 4, 8 or 16
+  int tile_height = 16;  // rows per tile = work-items per work-group
+  int batch = 64;        // Gaussians staged in local memory at a time
+};
+
+// Gaussians resident on the device (activated values, the layout of raster::Gaussians).
+struct DeviceGaussians {
+  raster::ColorMode color_mode;
+  size_t count = 0;
+  ocl::DeviceBuffer<float> means, quats, scales, opacities, colors;
+
+  void upload(const ocl::Context& ctx, ocl::Queue& q, const raster::Gaussians& g);
+  raster::Gaussians download(ocl::Queue& q) const;
+};
+
+struct DeviceGaussianGrads {
+  ocl::DeviceBuffer<float> means, quats, scales, opacities, colors;
+  raster::GaussianGrads download(ocl::Queue& q) const;
+};
+
+// One rendered frame: the outputs, and what the backward pass needs. Buffers grow and are reused
+// across renders of the same object, so steady-state rendering allocates nothing.
+struct RasterFrame {
+  int width = 0, height = 0, channels = 0;
+  ocl::DeviceBuffer<float> color;  // [C, H, W] planar
+  ocl::DeviceBuffer<float> alpha;  // [H, W]
+  ocl::DeviceBuffer<float> depth;  // [H, W]
+
+  // Statistics of the last forward pass.
+  size_t gaussians = 0;
+  size_t bad_inputs = 0;  // Gaussians with non-finite fields (culled; forward throws when > 0)
+  size_t pairs = 0;       // (tile, Gaussian) pairs after binning
+
+  // State kept for backward.
+  int tiles_x = 0, tiles_y = 0;
+  ocl::DeviceBuffer<float> final_T;           // [H, W]
+  ocl::DeviceBuffer<cl_uint> final_count;     // [H, W]
+  ocl::DeviceBuffer<float> xy, conic, depths, radius, rgb, background, camera;
+  ocl::DeviceBuffer<cl_int> tile_rect;
+  ocl::DeviceBuffer<cl_uint> tiles_touched, depth_keys, order, scratch_a, scratch_b, counts_sorted, offsets;
+  ocl::DeviceBuffer<cl_uint> gauss_offset, pair_keys, pair_vals, pair_gaussian, pair_scratch_k, pair_scratch_v;
+  ocl::DeviceBuffer<cl_uint> ranges, total, bad_counter;
+  ocl::DeviceBuffer<float> partials;  // [pairs, 7 + C], written by backward
+};
+
+// Host copies of a frame's outputs, planar like the device buffers.
+struct HostImage {
+  int width = 0, height = 0, channels = 0;
+  std::vector<float> color, alpha, depth;
+  std::vector<cl_uint> count;  // per pixel: list positions walked (≈ α evaluations)
+};
+
+class Rasterizer {
+ public:
+  Rasterizer(ocl::Context& ctx, const RasterOptions& options = {});
+
+  const RasterOptions& options() const { return options_; }
+
+  // Renders g from camera over background (one value per channel). Throws std::invalid_argument
+  // on a bad camera or mismatched colour mode, std::runtime_error when some Gaussian has a
+  // non-finite field (the message says how many).
+  void forward(ocl::Queue& q, const DeviceGaussians& g, const raster::Camera& camera, std::span<const float> background,
+               RasterFrame& frame);
+
+  // Gradients of L given dL/dcolor [C, H, W] and optionally dL/dalpha and dL/ddepth [H, W] (null:
+  // zero), for the frame last rendered by forward() with the same Gaussians and camera.
+  void backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& frame, const ocl::DeviceBuffer<float>& v_color,
+                const ocl::DeviceBuffer<float>* v_alpha, const ocl::DeviceBuffer<float>* v_depth,
+                DeviceGaussianGrads& grads);
+
+  static HostImage download(ocl::Queue& q, const RasterFrame& frame);
+
+ private:
+  void ensure_backward_kernels();
+
+  ocl::Context& ctx_;
+  RasterOptions options_;
+  ExclusiveScan scan_;
+  RadixSort sort_;
+  ocl::Kernel project_, gather_, emit_, ranges_, forward_, backward_, project_backward_;
+};
+
+// The camera block of kernels/common/camera.clh.
+std::vector<float> camera_block(const raster::Camera& camera);
+// Throws std::invalid_argument naming the field when the camera cannot be rendered.
+void validate_camera(const raster::Camera& camera);
+
+}  // namespace handsplat::ops

@@ -1,0 +1,140 @@
+// Backward alpha compositing: the vjp of rasterize_forward.cl. Same tiling (one work-item per row
+// of TILE_W lanes), walking each tile's list back to front from where each pixel stopped. With
+// S_g the normalised colour behind Gaussian g (S = background behind the last one, then
+// S ← α c + (1 − α) S), the pixel colour is C = … + T_g(α_g c_g + (1 − α_g) S_g), so
+//   dC/dc_g = α_g T_g,   dC/dα_g = T_g (c_g − S_g),   d(1 − T_final)/dα_g = T_final / (1 − α_g),
+// and depth behaves as a colour with background 0. T_g is recovered as T_{g+1} / (1 − α_g).
+// α = o·exp(power) below the 0.99 cap (no gradient where the cap binds), power as in the forward.
+// Gradients are not accumulated with atomics: the lanes are summed in registers, the rows in local
+// memory in a fixed order, and one partial per (Gaussian, tile) pair is written at the pair's
+// emission index; project_gaussians_backward.cl sums a Gaussian's partials. Deterministic.
+// Partners: host/ops/raster/rasterizer.cpp, host/ref/raster/ (reference backward).
+#include "raster/composite_common.clh"
+
+__kernel void rasterize_backward(const int width, const int height, const uint tiles_x, const int has_v_alpha,
+                                 const int has_v_depth,
+                                 __global const uint* ranges,         // [tiles, 2]
+                                 __global const uint* sorted_vals,    // [pairs]
+                                 __global const uint* pair_gaussian,  // [pairs]
+                                 __global const float* xy,            // [n, 2]
+                                 __global const float* conic,         // [n, 3]
+                                 __global const float* opacities,     // [n]
+                                 __global const float* depth,         // [n]
+                                 __global const float* radius,        // [n, 2]
+                                 __global const float* rgb,           // [n, CHANNELS]
+                                 __global const float* background,    // [CHANNELS]
+                                 __global const float* final_T,       // [H, W]
+                                 __global const uint* final_count,    // [H, W]
+                                 __global const float* v_color,       // [CHANNELS, H, W] dL/dimage
+                                 __global const float* v_alpha,       // [H, W] dL/dalpha (if has_v_alpha)
+                                 __global const float* v_depth,       // [H, W] dL/ddepth (if has_v_depth)
+                                 __global float* partials) {          // [pairs, PARTIALS] out
+  __local Batch B;
+  __local float l_part[BATCH * TILE_H * PARTIALS];
+  const uint tile = get_group_id(1) * tiles_x + get_group_id(0);
+  const int row = get_local_id(1);
+  const int py = (int)get_group_id(1) * TILE_H + row;
+  const int px0 = (int)get_group_id(0) * TILE_W;
+  const float fy = (float)py + 0.5f;
+  const floatW fxw = (floatW)((float)px0) + LANE_OFFSETS;
+  const uint start = ranges[tile * 2 + 0], end = ranges[tile * 2 + 1];
+
+  const intW inside = (LANE_INDEX + px0 < width) & (intW)(py < height ? -1 : 0);
+  floatW T_fin = (floatW)(1.f), dA = (floatW)(0.f), dD = (floatW)(0.f);
+  floatW dC[CHANNELS], S[CHANNELS];
+  intW count = (intW)(0);
+  if (py < height) {
+    const size_t plane = (size_t)width * (size_t)height;
+    const size_t base = (size_t)py * (size_t)width + (size_t)px0;
+    float tmp[TILE_W];
+    uint cnt[TILE_W];
+    const int lanes = min(TILE_W, width - px0);
+    for (int l = 0; l < TILE_W; ++l) {
+      tmp[l] = l < lanes ? final_T[base + l] : 1.f;
+      cnt[l] = l < lanes ? final_count[base + l] : 0u;
+    }
+    T_fin = vloadW(0, tmp);
+    count = as_intW(vloadW(0, cnt));
+    for (int c = 0; c < CHANNELS; ++c) {
+      for (int l = 0; l < TILE_W; ++l) tmp[l] = l < lanes ? v_color[c * plane + base + l] : 0.f;
+      dC[c] = vloadW(0, tmp);
+    }
+    if (has_v_alpha) {
+      for (int l = 0; l < TILE_W; ++l) tmp[l] = l < lanes ? v_alpha[base + l] : 0.f;
+      dA = vloadW(0, tmp);
+    }
+    if (has_v_depth) {
+      for (int l = 0; l < TILE_W; ++l) tmp[l] = l < lanes ? v_depth[base + l] : 0.f;
+      dD = vloadW(0, tmp);
+    }
+  } else {
+    for (int c = 0; c < CHANNELS; ++c) dC[c] = (floatW)(0.f);
+  }
+  for (int c = 0; c < CHANNELS; ++c) S[c] = (floatW)(background[c]);
+  floatW Sz = (floatW)(0.f);
+  floatW T = T_fin;
+  count = select((intW)(0), count, inside);
+
+  // Batches from the back of the list; the first batch may be partial so later ones align.
+  const uint len = end - start;
+  const uint batches = (len + BATCH - 1) / BATCH;
+  for (uint bi = batches; bi-- > 0;) {
+    const uint b0 = start + bi * BATCH;
+    const uint nb = min((uint)BATCH, end - b0);
+    barrier(CLK_LOCAL_MEM_FENCE);
+    load_batch(&B, b0, nb, row, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    barrier(CLK_LOCAL_MEM_FENCE);
+    for (uint k = nb; k-- > 0;) {
+      __local float* out = l_part + (k * TILE_H + row) * PARTIALS;
+      const int pos = (int)(b0 - start + k);
+      const float dy = B.v[k] - fy;
+      intW ok = (intW)(pos) < count;
+      if (fabs(dy) > B.hh[k] || !any(ok)) {
+        for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
+        continue;
+      }
+      const floatW dx = (floatW)(B.u[k]) - fxw;
+      const floatW power = (floatW)(-0.5f * B.cc[k] * dy * dy) - (floatW)(0.5f * B.ca[k]) * dx * dx - (floatW)(B.cb[k] * dy) * dx;
+      const floatW G = exp(power);
+      const floatW alpha = fmin((floatW)(ALPHA_MAX), (floatW)(B.o[k]) * G);
+      ok &= (power <= (floatW)(0.f)) & (alpha >= (floatW)(ALPHA_MIN));
+      if (!any(ok)) {
+        for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
+        continue;
+      }
+      const floatW one_minus = (floatW)(1.f) - alpha;
+      const floatW Tg = select(T, T / one_minus, ok);  // transmittance in front of this Gaussian
+      const floatW w = select((floatW)(0.f), alpha * Tg, ok);
+      floatW v_alpha_px = (floatW)(0.f);
+      for (int c = 0; c < CHANNELS; ++c) {
+        const float col = B.col[k * CHANNELS + c];
+        out[PARTIAL_COLOR + c] = hsum(w * dC[c]);
+        v_alpha_px += ((floatW)(col) - S[c]) * dC[c];
+        S[c] = select(S[c], (floatW)(col) * alpha + one_minus * S[c], ok);
+      }
+      v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
+      Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
+      // The cap binds where o·G > 0.99: α is constant there.
+      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & ((floatW)(B.o[k]) * G < (floatW)(ALPHA_MAX)));
+      const floatW v_power = v_alpha_px * (floatW)(B.o[k]) * G;
+      out[PARTIAL_OPACITY] = hsum(v_alpha_px * G);
+      out[PARTIAL_DEPTH] = hsum(w * dD);
+      out[PARTIAL_CONIC + 0] = hsum(v_power * (-0.5f) * dx * dx);
+      out[PARTIAL_CONIC + 1] = hsum(v_power * (-dy) * dx);
+      out[PARTIAL_CONIC + 2] = -0.5f * dy * dy * hsum(v_power);
+      out[PARTIAL_U] = hsum(-v_power * ((floatW)(B.ca[k]) * dx + (floatW)(B.cb[k] * dy)));
+      out[PARTIAL_V] = hsum(-v_power * ((floatW)(B.cc[k] * dy) + (floatW)(B.cb[k]) * dx));
+      T = Tg;
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    // Rows summed in a fixed order: bit-identical run to run.
+    for (uint k = (uint)row; k < nb; k += TILE_H) {
+      float acc[PARTIALS];
+      for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
+      for (int r = 0; r < TILE_H; ++r)
+        for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * TILE_H + r) * PARTIALS + q];
+      __global float* dst = partials + (size_t)B.e[k] * PARTIALS;
+      for (int q = 0; q < PARTIALS; ++q) dst[q] = acc[q];
+    }
+  }
+}

@@ -1,0 +1,104 @@
+// Forward alpha compositing (contract steps 5-7): one work-group per tile of TILE_W x TILE_H
+// pixels, one work-item per tile row holding its TILE_W pixels in the lanes of a float vector, so
+// PoCL runs the inner loop on SIMD registers. Gaussians arrive depth-sorted per tile and are staged
+// in local memory BATCH at a time. Besides the image it stores, per pixel, the final transmittance
+// and how far into the tile's list the pixel composited (what the backward pass starts from).
+// Partners: host/ops/raster/rasterizer.cpp, raster/rasterize_backward.cl, host/ref/raster/.
+#include "raster/composite_common.clh"
+
+__kernel void rasterize_forward(const int width, const int height, const uint tiles_x,
+                                __global const uint* ranges,         // [tiles, 2]
+                                __global const uint* sorted_vals,    // [pairs] emission index
+                                __global const uint* pair_gaussian,  // [pairs]
+                                __global const float* xy,            // [n, 2]
+                                __global const float* conic,         // [n, 3]
+                                __global const float* opacities,     // [n]
+                                __global const float* depth,         // [n]
+                                __global const float* radius,        // [n, 2]
+                                __global const float* rgb,           // [n, CHANNELS]
+                                __global const float* background,    // [CHANNELS]
+                                __global float* out_color,           // [CHANNELS, H, W]
+                                __global float* out_alpha,           // [H, W]
+                                __global float* out_depth,           // [H, W]
+                                __global float* out_T,               // [H, W] final transmittance
+                                __global uint* out_count) {          // [H, W] list positions walked
+  __local Batch B;
+  __local int l_busy[TILE_H];
+  const uint tile = get_group_id(1) * tiles_x + get_group_id(0);
+  const int row = get_local_id(1);
+  const int py = (int)get_group_id(1) * TILE_H + row;
+  const int px0 = (int)get_group_id(0) * TILE_W;
+  const float fy = (float)py + 0.5f;
+  const floatW fxw = (floatW)((float)px0) + LANE_OFFSETS;
+  const uint start = ranges[tile * 2 + 0], end = ranges[tile * 2 + 1];
+
+  intW active = (LANE_INDEX + px0 < width) & (intW)(py < height ? -1 : 0);
+  floatW T = (floatW)(1.f);
+  floatW C[CHANNELS];
+  for (int c = 0; c < CHANNELS; ++c) C[c] = (floatW)(0.f);
+  floatW D = (floatW)(0.f);
+  intW count = (intW)(0);
+
+  for (uint b0 = start; b0 < end; b0 += BATCH) {
+    // The whole tile stops once every row has saturated; the decision must be uniform because
+    // every work-item has to reach the same barriers.
+    l_busy[row] = any(active);
+    barrier(CLK_LOCAL_MEM_FENCE);
+    int busy = 0;
+    for (int r = 0; r < TILE_H; ++r) busy |= l_busy[r];
+    if (!busy) break;
+    const uint nb = min((uint)BATCH, end - b0);
+    load_batch(&B, b0, nb, row, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    barrier(CLK_LOCAL_MEM_FENCE);
+    if (!any(active)) continue;
+    for (uint k = 0; k < nb; ++k) {
+      const float dy = B.v[k] - fy;
+      if (fabs(dy) > B.hh[k]) continue;  // row outside the conservative box: α < 1/255 everywhere
+      const floatW dx = (floatW)(B.u[k]) - fxw;
+      const floatW power = (floatW)(-0.5f * B.cc[k] * dy * dy) - (floatW)(0.5f * B.ca[k]) * dx * dx - (floatW)(B.cb[k] * dy) * dx;
+      const floatW alpha = fmin((floatW)(ALPHA_MAX), (floatW)(B.o[k]) * exp(power));
+      intW ok = active & (power <= (floatW)(0.f)) & (alpha >= (floatW)(ALPHA_MIN));
+      if (!any(ok)) continue;
+      const floatW next_T = T * ((floatW)(1.f) - alpha);
+      const intW saturated = ok & (next_T < (floatW)(T_MIN));
+      active &= ~saturated;
+      ok &= ~saturated;
+      const floatW w = select((floatW)(0.f), alpha * T, ok);
+      for (int c = 0; c < CHANNELS; ++c) C[c] += (floatW)(B.col[k * CHANNELS + c]) * w;
+      D += (floatW)(B.z[k]) * w;
+      T = select(T, next_T, ok);
+      count = select(count, (intW)((int)(b0 - start + k + 1)), ok);
+      if (!any(active)) break;
+    }
+  }
+
+  if (py >= height) return;
+  const size_t plane = (size_t)width * (size_t)height;
+  const size_t base = (size_t)py * (size_t)width + (size_t)px0;
+  floatW rgb_out[CHANNELS];
+  for (int c = 0; c < CHANNELS; ++c) rgb_out[c] = C[c] + T * (floatW)(background[c]);
+  if (px0 + TILE_W <= width) {
+    for (int c = 0; c < CHANNELS; ++c) vstoreW(rgb_out[c], 0, out_color + c * plane + base);
+    vstoreW((floatW)(1.f) - T, 0, out_alpha + base);
+    vstoreW(D, 0, out_depth + base);
+    vstoreW(T, 0, out_T + base);
+    vstoreW(as_uintW(count), 0, out_count + base);
+  } else {
+    // Ragged right edge: scalar stores for the lanes inside the image.
+    float tmp[TILE_W];
+    int cnt[TILE_W];
+    const int lanes = width - px0;
+    for (int c = 0; c < CHANNELS; ++c) {
+      vstoreW(rgb_out[c], 0, tmp);
+      for (int l = 0; l < lanes; ++l) out_color[c * plane + base + l] = tmp[l];
+    }
+    vstoreW((floatW)(1.f) - T, 0, tmp);
+    for (int l = 0; l < lanes; ++l) out_alpha[base + l] = tmp[l];
+    vstoreW(D, 0, tmp);
+    for (int l = 0; l < lanes; ++l) out_depth[base + l] = tmp[l];
+    vstoreW(T, 0, tmp);
+    for (int l = 0; l < lanes; ++l) out_T[base + l] = tmp[l];
+    vstoreW(count, 0, cnt);
+    for (int l = 0; l < lanes; ++l) out_count[base + l] = (uint)cnt[l];
+  }
+}

@@ -1,0 +1,146 @@
+// The device rasterizer's backward pass against the double-precision reference gradient
+// (host/ref/raster/, itself checked against central finite differences in tests/ref/), for RGB,
+// five feature channels and SH degrees 0-3, with weights on colour, alpha and depth; and the
+// run-to-run bit-identity of the gradients.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "support/cl_fixture.hpp"
+#include "support/raster_compare.hpp"
+#include "support/raster_scenes.hpp"
+
+namespace handsplat::test {
+namespace {
+
+// Each gradient entry sums float32 contributions over up to a few hundred pixels with mixed signs;
+// the rounding error is relative to the sum of magnitudes, not to the (possibly cancelling)
+// result, hence the tolerance: 1e-4 relative plus 1e-5 of the buffer's largest entry.
+constexpr double kGradRtol = 1e-4;
+constexpr double kGradAtolRel = 1e-5;
+
+struct Weights {
+  std::vector<float> color, alpha, depth;
+};
+
+Weights random_weights(int w, int h, int c, unsigned seed, const std::vector<char>& skip) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  const size_t P = static_cast<size_t>(w) * h;
+  Weights out{std::vector<float>(P * c), std::vector<float>(P), std::vector<float>(P)};
+  for (size_t p = 0; p < P; ++p) {
+    const float keep = skip[p] ? 0.f : 1.f;  // threshold pixels carry no gradient
+    for (int k = 0; k < c; ++k) out.color[k * P + p] = keep * u(rng);
+    out.alpha[p] = keep * u(rng);
+    out.depth[p] = keep * 0.2f * u(rng);
+  }
+  return out;
+}
+
+class RasterBackward : public ClTest {
+ protected:
+  raster::GaussianGrads device_grads(const raster::Gaussians& g, const raster::Camera& cam, const std::vector<float>& bg,
+                                     const ops::RasterOptions& opt, const Weights& w, bool with_alpha_depth) {
+    ops::Rasterizer r(ctx_, opt);
+    ops::DeviceGaussians dg;
+    dg.upload(ctx_, queue_, g);
+    ops::RasterFrame f;
+    r.forward(queue_, dg, cam, bg, f);
+    ocl::DeviceBuffer<float> vc(ctx_, queue_, w.color), va(ctx_, queue_, w.alpha), vd(ctx_, queue_, w.depth);
+    ops::DeviceGaussianGrads grads;
+    r.backward(queue_, dg, f, vc, with_alpha_depth ? &va : nullptr, with_alpha_depth ? &vd : nullptr, grads);
+    return grads.download(queue_);
+  }
+
+  void compare(const SceneSpec& spec, const std::vector<float>& bg, bool with_alpha_depth) {
+    const auto cam = scene_camera(spec);
+    const auto g = random_scene(spec, cam);
+    const auto gd = ref::to_double(g);
+    const int C = spec.color.output_channels();
+    const auto skip = ambiguous_pixels(cam, gd);
+    const auto w = random_weights(cam.width, cam.height, C, spec.seed + 100, skip);
+    ops::RasterOptions opt;
+    opt.color = spec.color;
+    const auto got = device_grads(g, cam, bg, opt, w, with_alpha_depth);
+    // The reference takes interleaved [H*W*C] colour weights.
+    const size_t P = static_cast<size_t>(cam.width) * cam.height;
+    std::vector<double> wc(P * C), wa, wd;
+    for (size_t p = 0; p < P; ++p)
+      for (int c = 0; c < C; ++c) wc[p * C + c] = w.color[c * P + p];
+    if (with_alpha_depth) {
+      wa.assign(w.alpha.begin(), w.alpha.end());
+      wd.assign(w.depth.begin(), w.depth.end());
+    }
+    const auto want = ref::backward_reference(cam, gd, std::vector<double>(bg.begin(), bg.end()), wc, wa, wd);
+    const std::string what = "seed " + std::to_string(spec.seed) + " ";
+    expect_grads_near(got.means, want.means, kGradRtol, kGradAtolRel, what + "v_means");
+    expect_grads_near(got.quats, want.quats, kGradRtol, kGradAtolRel, what + "v_quats");
+    expect_grads_near(got.scales, want.scales, kGradRtol, kGradAtolRel, what + "v_scales");
+    expect_grads_near(got.opacities, want.opacities, kGradRtol, kGradAtolRel, what + "v_opacities");
+    expect_grads_near(got.colors, want.colors, kGradRtol, kGradAtolRel, what + "v_colors");
+  }
+};
+
+SceneSpec small_scene(unsigned seed) {
+  SceneSpec s;
+  s.seed = seed;
+  s.count = 120;
+  s.width = 41;
+  s.height = 29;
+  s.log_scale_min = -3.5;
+  s.log_scale_max = -2.0;
+  s.frustum_margin = 1.4;  // the 1.3 clamp of the projection Jacobian binds for some
+  return s;
+}
+
+TEST_F(RasterBackward, RgbColourOnlyMatchesReference) { compare(small_scene(1), {0.2f, 0.4f, 0.6f}, false); }
+
+TEST_F(RasterBackward, RgbWithAlphaAndDepthMatchesReference) { compare(small_scene(2), {0.f, 0.f, 0.f}, true); }
+
+TEST_F(RasterBackward, FiveFeatureChannelsMatchReference) {
+  auto s = small_scene(3);
+  s.color = raster::ColorMode::features(5);
+  compare(s, {0.f, 0.1f, 0.2f, 0.3f, 0.4f}, true);
+}
+
+TEST_F(RasterBackward, ShDegrees0To3MatchReference) {
+  for (int deg = 0; deg <= 3; ++deg) {
+    auto s = small_scene(20 + deg);
+    s.color = raster::ColorMode::sh(deg);
+    compare(s, {0.1f, 0.1f, 0.1f}, true);
+  }
+}
+
+TEST_F(RasterBackward, GradientsAreBitIdenticalRunToRun) {
+  SceneSpec s;
+  s.count = 2000;
+  s.width = 96;
+  s.height = 80;
+  const auto cam = scene_camera(s);
+  const auto g = random_scene(s, cam);
+  const auto w = random_weights(cam.width, cam.height, 3, 9, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  const auto a = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  const auto b = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  EXPECT_EQ(a.means, b.means);
+  EXPECT_EQ(a.quats, b.quats);
+  EXPECT_EQ(a.scales, b.scales);
+  EXPECT_EQ(a.opacities, b.opacities);
+  EXPECT_EQ(a.colors, b.colors);
+}
+
+TEST_F(RasterBackward, EmptySceneAndCulledGaussiansGetZeroGradients) {
+  SceneSpec s;
+  s.count = 20;
+  const auto cam = scene_camera(s);
+  auto g = random_scene(s, cam);
+  for (size_t i = 0; i < g.size(); ++i) g.means[i * 3 + 2] = -5.f;  // all behind the camera
+  const auto w = random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  const auto grads = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  for (float v : grads.means) ASSERT_EQ(v, 0.f);
+  for (float v : grads.opacities) ASSERT_EQ(v, 0.f);
+  const auto none = device_grads(raster::Gaussians{}, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  EXPECT_TRUE(none.means.empty());
+}
+
+}  // namespace
+}  // namespace handsplat::test
