@@ -11,3 +11,4 @@ function(handsplat_add_bench name)
 endfunction()
 
 handsplat_add_bench(cl SOURCES bench_cl.cpp LIBS handsplat_cl)
+handsplat_add_bench(raster SOURCES bench_raster.cpp LIBS handsplat)

@@ -75,12 +75,27 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
   floatW T = T_fin;
   count = select((intW)(0), count, inside);
 
-  // Batches from the back of the list; the first batch may be partial so later ones align.
-  const uint len = end - start;
+  // Only the list prefix some pixel of the tile composited needs work (the forward pass stops at
+  // saturation, typically after a small fraction of a tile's list); pairs past it get zero partials.
+  __local int l_max[TILE_H];
+  int lane_count[TILE_W];
+  vstoreW(count, 0, lane_count);
+  int row_max = 0;
+  for (int l = 0; l < TILE_W; ++l) row_max = max(row_max, lane_count[l]);
+  l_max[row] = row_max;
+  barrier(CLK_LOCAL_MEM_FENCE);
+  uint used = 0;
+  for (int r = 0; r < TILE_H; ++r) used = max(used, (uint)l_max[r]);
+  const uint len = min(end - start, used);
+  for (uint k = len + (uint)row; k < end - start; k += TILE_H) {
+    __global float* dst = partials + (size_t)sorted_vals[start + k] * PARTIALS;
+    for (int q = 0; q < PARTIALS; ++q) dst[q] = 0.f;
+  }
+  // Batches from the back of that prefix; the first batch may be partial so later ones align.
   const uint batches = (len + BATCH - 1) / BATCH;
   for (uint bi = batches; bi-- > 0;) {
     const uint b0 = start + bi * BATCH;
-    const uint nb = min((uint)BATCH, end - b0);
+    const uint nb = min((uint)BATCH, start + len - b0);
     barrier(CLK_LOCAL_MEM_FENCE);
     load_batch(&B, b0, nb, row, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);

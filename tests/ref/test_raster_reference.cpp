@@ -482,3 +482,36 @@ TEST(RasterReference, ToDoubleCopiesEveryField) {
 
 }  // namespace
 }  // namespace handsplat::ref
+
+// The binned mode (used to time the reference in bench/bench_raster.cpp) must give the same image.
+TEST(RasterReferenceBinned, EqualsBruteForce) {
+  using namespace handsplat;
+  raster::Camera cam;
+  cam.width = 53;
+  cam.height = 38;
+  cam.fx = cam.fy = 50;
+  cam.cx = 26;
+  cam.cy = 19;
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> u(-1, 1);
+  ref::GaussiansD g;
+  g.color_mode = raster::ColorMode::features(3);
+  g.resize(300);
+  for (size_t i = 0; i < g.size(); ++i) {
+    g.means[i * 3 + 0] = 1.5 * u(rng);
+    g.means[i * 3 + 1] = 1.2 * u(rng);
+    g.means[i * 3 + 2] = 3 + u(rng);
+    for (int k = 0; k < 4; ++k) g.quats[i * 4 + k] = u(rng) + (k == 0 ? 2 : 0);
+    for (int k = 0; k < 3; ++k) g.scales[i * 3 + k] = 0.02 + 0.1 * std::abs(u(rng));
+    g.opacities[i] = 0.5 + 0.49 * u(rng);
+    for (int k = 0; k < 3; ++k) g.colors[i * 3 + k] = 0.5 + 0.5 * u(rng);
+  }
+  ref::RenderOptions binned;
+  binned.binned = true;
+  const auto a = ref::render_reference(cam, g, {0.1, 0.2, 0.3});
+  const auto b = ref::render_reference(cam, g, {0.1, 0.2, 0.3}, binned);
+  EXPECT_EQ(a.color, b.color);
+  EXPECT_EQ(a.alpha, b.alpha);
+  EXPECT_EQ(a.depth, b.depth);
+  EXPECT_EQ(a.count, b.count);
+}

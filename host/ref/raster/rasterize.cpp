@@ -85,10 +85,20 @@ RenderRef render_reference(const raster::Camera& cam, const GaussiansD& g, const
   r.final_t.assign(npix, 1.0);
   if (options.record_contributors) r.contributors.assign(npix, {});
   std::vector<Contribution> list;
+  constexpr int kBlock = 16;
+  std::vector<std::vector<int>> block_orders;
+  const int bx = (cam.width + kBlock - 1) / kBlock;
+  if (options.binned) {
+    block_orders.resize(static_cast<size_t>(bx) * ((cam.height + kBlock - 1) / kBlock));
+    for (int id : order)  // in depth order, so every block list stays depth-sorted
+      for (int y = pr[id].y_min / kBlock; y <= pr[id].y_max / kBlock; ++y)
+        for (int x = pr[id].x_min / kBlock; x <= pr[id].x_max / kBlock; ++x) block_orders[y * bx + x].push_back(id);
+  }
   for (int j = 0; j < cam.height; ++j) {
     for (int i = 0; i < cam.width; ++i) {
       const size_t pix = static_cast<size_t>(j) * cam.width + i;
-      const double t = composite(pr, g.opacities, order, i, j, list);
+      const std::vector<int>& candidates = options.binned ? block_orders[(j / kBlock) * bx + i / kBlock] : order;
+      const double t = composite(pr, g.opacities, candidates, i, j, list);
       double* out = &r.color[pix * nc];
       double depth = 0;
       for (const Contribution& k : list) {

@@ -11,6 +11,10 @@ namespace handsplat::ref {
 
 struct RenderOptions {
   bool record_contributors = false;  // fill RenderRef::contributors
+  // Composite each 16x16 block of pixels over only the Gaussians whose box meets it. The box is
+  // conservative (contract step 4), so the image is the same; it makes the single-threaded
+  // reference fast enough to time against the kernels in bench/bench_raster.cpp.
+  bool binned = false;
 };
 
 struct RenderRef {
