@@ -8,6 +8,25 @@
 #include "common/gaussian_math.clh"
 #include "raster/raster_defs.clh"
 
+// Sums each Gaussian's per-tile partials (contiguous from gauss_offset) into one row. Kept apart
+// from the chain rule below so that kernel is straight-line code the compiler can vectorise
+// across work-items.
+__kernel void sum_gaussian_partials(const uint n,
+                                    __global const uint* tiles_touched,  // [n]
+                                    __global const uint* gauss_offset,   // [n]
+                                    __global const float* partials,      // [pairs, PARTIALS]
+                                    __global float* summed) {            // [n, PARTIALS] out
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  float acc[PARTIALS];
+  for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
+  const uint tiles = tiles_touched[g];
+  __global const float* p = partials + (size_t)gauss_offset[g] * PARTIALS;
+  for (uint t = 0; t < tiles; ++t)
+    for (int q = 0; q < PARTIALS; ++q) acc[q] += p[(size_t)t * PARTIALS + q];
+  for (int q = 0; q < PARTIALS; ++q) summed[(size_t)g * PARTIALS + q] = acc[q];
+}
+
 __kernel void project_gaussians_backward(const uint n,
                                          __global const float* cam,            // [CAM_FLOATS]
                                          __global const float* means,          // [n, 3]
@@ -16,8 +35,7 @@ __kernel void project_gaussians_backward(const uint n,
                                          __global const float* colors,         // [n, color floats]
                                          __global const float* conic,          // [n, 3]
                                          __global const uint* tiles_touched,   // [n]
-                                         __global const uint* gauss_offset,    // [n]
-                                         __global const float* partials,       // [pairs, PARTIALS]
+                                         __global const float* summed,         // [n, PARTIALS]
                                          __global float* v_means,              // [n, 3] out
                                          __global float* v_quats,              // [n, 4] out
                                          __global float* v_scales,             // [n, 3] out
@@ -30,15 +48,7 @@ __kernel void project_gaussians_backward(const uint n,
 #else
   const int color_floats = CHANNELS;
 #endif
-  const uint tiles = tiles_touched[g];
-  float acc[PARTIALS];
-  for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
-  if (tiles > 0u) {
-    __global const float* p = partials + (size_t)gauss_offset[g] * PARTIALS;
-    for (uint t = 0; t < tiles; ++t)
-      for (int q = 0; q < PARTIALS; ++q) acc[q] += p[(size_t)t * PARTIALS + q];
-  }
-  if (tiles == 0u) {
+  if (tiles_touched[g] == 0u) {
     vstore3((float3)(0.f), g, v_means);
     vstore4((float4)(0.f), g, v_quats);
     vstore3((float3)(0.f), g, v_scales);
@@ -46,6 +56,8 @@ __kernel void project_gaussians_backward(const uint n,
     for (int i = 0; i < color_floats; ++i) v_colors[(size_t)g * color_floats + i] = 0.f;
     return;
   }
+  float acc[PARTIALS];
+  for (int q = 0; q < PARTIALS; ++q) acc[q] = summed[(size_t)g * PARTIALS + q];
 
   const float3 mean = vload3(g, means);
   const float3 p = cam_transform(cam, mean);

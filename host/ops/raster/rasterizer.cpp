@@ -134,6 +134,9 @@ void Rasterizer::ensure_backward_kernels() {
   if (backward_.name().empty()) {
     backward_ = ocl::Kernel(ctx_.program("raster/rasterize_backward.cl", build_options(options_, true, false, true)),
                             "rasterize_backward");
+    sum_partials_ = ocl::Kernel(
+        ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
+        "sum_gaussian_partials");
     project_backward_ = ocl::Kernel(
         ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
         "project_gaussians_backward");
@@ -259,8 +262,11 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
                  v_depth ? v_depth->get() : v_color.get(), f.partials.get());
   q.launch(backward_, cl::NDRange(f.tiles_x, static_cast<size_t>(f.tiles_y) * options_.tile_height),
            cl::NDRange(1, options_.tile_height));
+  f.summed.resize(ctx_, n * partials_per_pair);
+  sum_partials_.args(static_cast<cl_uint>(n), f.tiles_touched.get(), f.gauss_offset.get(), f.partials.get(), f.summed.get());
+  q.launch(sum_partials_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));
   project_backward_.args(static_cast<cl_uint>(n), f.camera.get(), g.means.get(), g.quats.get(), g.scales.get(),
-                         g.colors.get(), f.conic.get(), f.tiles_touched.get(), f.gauss_offset.get(), f.partials.get(),
+                         g.colors.get(), f.conic.get(), f.tiles_touched.get(), f.summed.get(),
                          grads.means.get(), grads.quats.get(), grads.scales.get(), grads.opacities.get(),
                          grads.colors.get());
   q.launch(project_backward_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));

@@ -60,6 +60,7 @@ struct RasterFrame {
   ocl::DeviceBuffer<cl_uint> gauss_offset, pair_keys, pair_vals, pair_gaussian, pair_scratch_k, pair_scratch_v;
   ocl::DeviceBuffer<cl_uint> ranges, total, bad_counter;
   ocl::DeviceBuffer<float> partials;  // [pairs, 7 + C], written by backward
+  ocl::DeviceBuffer<float> summed;    // [n, 7 + C], partials summed per Gaussian
 };
 
 // Host copies of a frame's outputs, planar like the device buffers.
@@ -96,7 +97,7 @@ class Rasterizer {
   RasterOptions options_;
   ExclusiveScan scan_;
   RadixSort sort_;
-  ocl::Kernel project_, gather_, emit_, ranges_, forward_, backward_, project_backward_;
+  ocl::Kernel project_, gather_, emit_, ranges_, forward_, backward_, sum_partials_, project_backward_;
 };
 
 // The camera block of kernels/common/camera.clh.
