@@ -26,7 +26,7 @@ function(handsplat_area_tests area)
   endforeach()
 endfunction()
 
-foreach(area IN ITEMS cl ref io models ops eval train cli)
+foreach(area IN ITEMS cl ref io models ops eval train cli tools)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})
   endif()

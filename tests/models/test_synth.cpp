@@ -1,0 +1,234 @@
+// Synthetic generator (host/models/synth/*.cpp): identical files for a seed, masks equal to the
+// rasterizer's ID buffer (re-rendered independently from the ground truth), ground-truth vertices equal
+// to the hand model's output, hands touching the object while they hold it, and an initial estimate
+// that is clearly worse than the truth by default and exact at noise 0.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "handsplat/io/sequence.hpp"
+#include "handsplat/models/object_model.hpp"
+#include "handsplat/models/synth/generator.hpp"
+#include "handsplat/models/synth/mesh_raster.hpp"
+#include "handsplat/models/synth/motion_script.hpp"
+
+namespace fs = std::filesystem;
+namespace io = handsplat::io;
+namespace models = handsplat::models;
+namespace synth = handsplat::models::synth;
+
+namespace {
+
+fs::path models_dir() {
+  const char* src = std::getenv("HANDSPLAT_SOURCE_DIR");
+  return fs::path(src ? src : ".") / "data" / "models";
+}
+
+const models::HandModel& right_model() {
+  static const models::HandModel m = models::HandModel::load(models_dir() / "procedural_right");
+  return m;
+}
+const models::HandModel& left_model() {
+  static const models::HandModel m = models::HandModel::load(models_dir() / "procedural_left");
+  return m;
+}
+
+synth::SynthOptions small(int frames = 8) {
+  synth::SynthOptions o;
+  o.frames = frames;
+  o.width = 64;
+  o.height = 48;
+  o.seed = 7;
+  return o;
+}
+
+std::string read_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+fs::path fresh(const std::string& name) {
+  const auto d = fs::temp_directory_path() / ("handsplat_test_synth_" + std::to_string(::getpid())) / name;
+  fs::remove_all(d);
+  return d;
+}
+
+// Mean per-vertex distance between two hands' vertices over all frames.
+double mean_vertex_error(const models::HandModel& model, const io::HandTrack& a, const io::HandTrack& b) {
+  double sum = 0;
+  int n = 0;
+  for (int t = 0; t < a.num_frames(); ++t) {
+    models::HandParams pa, pb;
+    const auto ts = static_cast<size_t>(t);
+    pa.global_orient = a.global_orient[ts], pa.pose = a.hand_pose[ts], pa.shape = a.betas[ts], pa.transl = a.transl[ts];
+    pb.global_orient = b.global_orient[ts], pb.pose = b.hand_pose[ts], pb.shape = b.betas[ts], pb.transl = b.transl[ts];
+    const auto va = model.forward(pa).vertices, vb = model.forward(pb).vertices;
+    sum += (va - vb).rowwise().norm().sum();
+    n += static_cast<int>(va.rows());
+  }
+  return sum / n;
+}
+
+}  // namespace
+
+TEST(Synth, SameSeedSameFiles) {
+  const auto a = fresh("a"), b = fresh("b"), c = fresh("c");
+  auto opt = small(6);
+  io::write_sequence(a, synth::generate_synthetic(opt, right_model(), left_model()).sequence);
+  io::write_sequence(b, synth::generate_synthetic(opt, right_model(), left_model()).sequence);
+  opt.seed = 8;
+  io::write_sequence(c, synth::generate_synthetic(opt, right_model(), left_model()).sequence);
+  int files = 0, differ_c = 0;
+  for (const auto& e : fs::recursive_directory_iterator(a)) {
+    if (!e.is_regular_file()) continue;
+    const auto rel = fs::relative(e.path(), a);
+    ASSERT_TRUE(fs::exists(b / rel)) << rel;
+    EXPECT_EQ(read_bytes(e.path()), read_bytes(b / rel)) << "differs between two runs: " << rel;
+    if (fs::exists(c / rel) && read_bytes(e.path()) != read_bytes(c / rel)) ++differ_c;
+    ++files;
+  }
+  EXPECT_GE(files, 6 * 4 + 6);  // frames, three masks each, json, meshes, vertices
+  EXPECT_GT(differ_c, files / 2) << "another seed should change most files";
+  // What was written loads back cleanly, ground truth included.
+  const io::Sequence s = io::load_sequence(a);
+  EXPECT_EQ(s.num_frames(), 6);
+  ASSERT_TRUE(s.ground_truth.has_value());
+  EXPECT_EQ(s.ground_truth->right->vertices.size(), 6u);
+  EXPECT_LT(s.initial.object->mesh.num_vertices(), s.ground_truth->object->mesh.num_vertices() / 3);
+}
+
+TEST(Synth, MasksAreTheIdBufferOfAnIndependentRender) {
+  auto opt = small();
+  opt.supersample = 1;  // so that the ID buffer is the rasterizer's own, pixel for pixel
+  const auto out = synth::generate_synthetic(opt, right_model(), left_model());
+  const io::Sequence& s = out.sequence;
+  const auto& gt = *s.ground_truth;
+  std::array<int, 3> visible_frames{};
+  int occluded_hand_pixels = 0;
+  for (int t = 0; t < s.num_frames(); ++t) {
+    const auto ts = static_cast<size_t>(t);
+    // Re-render the ground truth meshes: right (id 1), left (2), object (3).
+    std::vector<synth::RasterMesh> meshes(3);
+    meshes[0].vertices = gt.right->vertices[ts];
+    meshes[0].faces = right_model().data().faces;
+    meshes[0].id = 1;
+    meshes[1].vertices = gt.left->vertices[ts];
+    meshes[1].faces = left_model().data().faces;
+    meshes[1].id = 2;
+    meshes[2].vertices = gt.object->posed_vertices(t);
+    meshes[2].faces = gt.object->mesh.faces;
+    meshes[2].id = 3;
+    const auto img = synth::render_meshes(s.intrinsics.camera(), meshes);
+    for (int a = 0; a < 3; ++a) {
+      const cv::Mat& m = s.frames[ts].masks[static_cast<size_t>(a)];
+      ASSERT_EQ(m.type(), CV_8UC1);
+      const cv::Mat want = img.mask(a + 1);
+      EXPECT_EQ(cv::countNonZero(m != want), 0) << "frame " << t << " agent " << a;
+      const cv::Mat from_ids = (out.ids[ts] == a + 1) / 255;
+      EXPECT_EQ(cv::countNonZero(m != from_ids), 0);
+      visible_frames[static_cast<size_t>(a)] += cv::countNonZero(m) > 20;
+    }
+    // Occlusion: hand pixels whose hand surface is hidden by another agent are not in its mask.
+    const auto hidden = synth::render_meshes(s.intrinsics.camera(), {meshes[0]});
+    occluded_hand_pixels += cv::countNonZero(hidden.mask(1)) - cv::countNonZero(s.frames[ts].masks[0]);
+    // Masks are exclusive.
+    const cv::Mat sum = s.frames[ts].masks[0] + s.frames[ts].masks[1] + s.frames[ts].masks[2];
+    EXPECT_EQ(cv::countNonZero(sum > 1), 0);
+  }
+  for (int a = 0; a < 3; ++a) EXPECT_GE(visible_frames[static_cast<size_t>(a)], s.num_frames() / 2) << "agent " << a;
+  EXPECT_GT(occluded_hand_pixels, 0);
+}
+
+TEST(Synth, GroundTruthIsConsistentAndHandsTouchWhileHolding) {
+  const auto out = synth::generate_synthetic(small(12), right_model(), left_model());
+  const auto& gt = *out.sequence.ground_truth;
+  const synth::SurfaceDistance sdf(gt.object->mesh);
+  double near_hold = 0, deepest = 0;
+  int holds = 0;
+  for (int t = 0; t < 12; ++t) {
+    const auto ts = static_cast<size_t>(t);
+    models::HandParams p;
+    p.global_orient = gt.right->global_orient[ts];
+    p.pose = gt.right->hand_pose[ts];
+    p.shape = gt.right->betas[ts];
+    p.transl = gt.right->transl[ts];
+    EXPECT_LT((right_model().forward(p).vertices - gt.right->vertices[ts]).cwiseAbs().maxCoeff(), 1e-12);
+    // Distance of each hand to the object surface, in the object frame.
+    const Eigen::Matrix3d R = models::rodrigues(gt.object->rotation[ts]);
+    const double s = static_cast<double>(t) / 11;
+    for (int side = 0; side < 2; ++side) {
+      const bool holding = side == 0 ? (s > 0.13 && s < 0.69) : (s > 0.39);
+      if (!holding) continue;
+      const io::Points3& v = side == 0 ? gt.right->vertices[ts] : gt.left->vertices[ts];
+      double closest = 1;
+      for (int i = 0; i < v.rows(); ++i) {
+        const Eigen::Vector3d q = R.transpose() * (v.row(i).transpose() - gt.object->translation[ts]);
+        const double d = sdf(q);
+        closest = std::min(closest, d);
+      }
+      near_hold = std::max(near_hold, closest);
+      deepest = std::min(deepest, closest);
+      ++holds;
+    }
+  }
+  EXPECT_GT(holds, 8);
+  EXPECT_LT(near_hold, 0.004) << "a holding hand is off the surface";
+  EXPECT_GT(deepest, -0.008) << "a holding hand sinks into the object";
+}
+
+TEST(Synth, InitialEstimateIsWorseByDefaultAndExactAtZeroNoise) {
+  auto opt = small(6);
+  const auto noisy = synth::generate_synthetic(opt, right_model(), left_model()).sequence;
+  opt.noise = 0;
+  const auto exact = synth::generate_synthetic(opt, right_model(), left_model()).sequence;
+  for (const auto* s : {&noisy, &exact}) {
+    const double er = mean_vertex_error(right_model(), *s->initial.right, *s->ground_truth->right);
+    const double el = mean_vertex_error(left_model(), *s->initial.left, *s->ground_truth->left);
+    if (s == &noisy) {
+      EXPECT_GT(er, 0.01) << "right hand initial error (m)";
+      EXPECT_GT(el, 0.01) << "left hand initial error (m)";
+      EXPECT_LT(er, 0.15);
+    } else {
+      EXPECT_LT(er, 1e-12);
+      EXPECT_LT(el, 1e-12);
+    }
+  }
+  // Hand-object relative translation changes (what CD_h measures); not only a common shift.
+  const auto rel = [](const io::SequenceState& st, int t) {
+    return (st.right->transl[static_cast<size_t>(t)] - st.object->translation[static_cast<size_t>(t)]).eval();
+  };
+  double rel_err = 0;
+  for (int t = 0; t < 6; ++t) rel_err += (rel(noisy.initial, t) - rel(*noisy.ground_truth, t)).norm() / 6;
+  EXPECT_GT(rel_err, 0.005);
+  EXPECT_LT(noisy.initial.object->mesh.num_vertices(), noisy.ground_truth->object->mesh.num_vertices());
+}
+
+TEST(Synth, AnyMeshCanBePassedAndBadOptionsThrow) {
+  const auto dir = fresh("mesh");
+  fs::create_directories(dir);
+  // A tetrahedron in millimetres: rescaled to hand-held size.
+  io::TriMesh m;
+  m.vertices.resize(4, 3);
+  m.vertices << 0, 0, 0, 120, 0, 0, 0, 120, 0, 0, 0, 120;
+  m.faces.resize(4, 3);
+  m.faces << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3;
+  io::write_mesh(dir / "tet.obj", m);
+  auto opt = small(3);
+  opt.object_mesh = dir / "tet.obj";
+  const auto out = synth::generate_synthetic(opt, right_model(), left_model());
+  const io::TriMesh& obj = out.sequence.ground_truth->object->mesh;
+  const Eigen::Vector3d ext = obj.vertices.colwise().maxCoeff() - obj.vertices.colwise().minCoeff();
+  EXPECT_NEAR(ext.maxCoeff(), 0.16, 1e-9);
+  opt = small(3);
+  opt.object = "teapot";
+  EXPECT_THROW(synth::generate_synthetic(opt, right_model(), left_model()), std::runtime_error);
+  opt = small(0);
+  EXPECT_THROW(synth::generate_synthetic(opt, right_model(), left_model()), std::runtime_error);
+  EXPECT_THROW(synth::generate_synthetic(small(), left_model(), right_model()), std::runtime_error);
+  EXPECT_THROW(synth::find_models_dir(dir, "", ""), std::runtime_error);
+  EXPECT_EQ(synth::find_models_dir(models_dir(), "", ""), models_dir());
+}
