@@ -19,5 +19,8 @@ struct GlobalOptions {
 using Action = std::function<int()>;
 
 void register_devices(CLI::App& app, GlobalOptions& global, Action& action);
+void register_render(CLI::App& app, GlobalOptions& global, Action& action);
+void register_evaluate(CLI::App& app, GlobalOptions& global, Action& action);
+void register_synth(CLI::App& app, GlobalOptions& global, Action& action);
 
 }  // namespace handsplat::cli

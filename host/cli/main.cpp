@@ -15,6 +15,9 @@ int main(int argc, char** argv) {
   handsplat::cli::GlobalOptions global;
   handsplat::cli::Action action;
   handsplat::cli::register_devices(app, global, action);
+  handsplat::cli::register_render(app, global, action);
+  handsplat::cli::register_evaluate(app, global, action);
+  handsplat::cli::register_synth(app, global, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
