@@ -1,0 +1,140 @@
+// Loss benchmarks: forward+backward device time (profiling events) per term — masked SSIM, the mask
+// loss at 256², 512², 1024² RGB; L_LBS, L_color, L_scale per 10⁵ Gaussians; Adam per 10⁶ parameters.
+// Items are pixels (or Gaussians, parameters). HANDSPLAT_BENCH_SMOKE=1 keeps sizes tiny.
+// Partners: host/ops/loss/, host/ops/optim/, docs/losses.md.
+#include <random>
+
+#include "bench_support.hpp"
+#include "handsplat/cl/buffer.hpp"
+#include "handsplat/ops/loss/gaussian_reg.hpp"
+#include "handsplat/ops/loss/lbs_loss.hpp"
+#include "handsplat/ops/loss/mask_loss.hpp"
+#include "handsplat/ops/loss/ssim.hpp"
+#include "handsplat/ops/optim/adam.hpp"
+
+namespace handsplat::bench {
+namespace {
+
+std::vector<float> uniform(size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::vector<float> v(n);
+  for (auto& x : v) x = u(rng);
+  return v;
+}
+
+int64_t side(const benchmark::State& state) { return smoke() ? 24 : state.range(0); }
+
+// Runs fn once (compile), once more (warm-up), then times each iteration by its kernels' device time.
+template <class F>
+void device_loop(benchmark::State& state, ocl::Profiler& profiler, ocl::Queue& q, F&& fn) {
+  fn();
+  fn();
+  q.finish();
+  profiler.collect();
+  profiler.clear();
+  for (auto _ : state) {
+    fn();
+    q.finish();
+    profiler.collect();
+    state.SetIterationTime(profiler.total_ms() * 1e-3);
+    profiler.clear();
+  }
+}
+
+struct Images {
+  int H, W;
+  ocl::DeviceBuffer<float> pred, gt, mask, umask, grad;
+  Images(ocl::Context& ctx, ocl::Queue& q, int h, int w) : H(h), W(w) {
+    const size_t P = static_cast<size_t>(h) * w;
+    pred = ocl::DeviceBuffer<float>(ctx, q, uniform(3 * P, 1));
+    gt = ocl::DeviceBuffer<float>(ctx, q, uniform(3 * P, 2));
+    mask = ocl::DeviceBuffer<float>(ctx, P);
+    umask = ocl::DeviceBuffer<float>(ctx, P);
+    grad = ocl::DeviceBuffer<float>(ctx, 3 * P);
+    mask.fill(q, 1.f);
+    umask.fill(q, 1.f);
+    grad.fill(q, 0.f);
+  }
+};
+
+void BM_Ssim(benchmark::State& state) {
+  auto& ctx = context();
+  ocl::Profiler profiler;
+  auto q = ctx.make_queue(&profiler);
+  const int s = static_cast<int>(side(state));
+  Images im(ctx, q, s, s);
+  ops::SsimLoss loss(ctx);
+  device_loop(state, profiler, q, [&] { loss.forward_backward(q, im.pred, im.gt, im.mask, 3, s, s, 0.2f, im.grad); });
+  state.SetItemsProcessed(state.iterations() * s * s);
+  label_device(state);
+}
+BENCHMARK(BM_Ssim)->Arg(256)->Arg(512)->Arg(1024)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+void BM_MaskLoss(benchmark::State& state) {
+  auto& ctx = context();
+  ocl::Profiler profiler;
+  auto q = ctx.make_queue(&profiler);
+  const int s = static_cast<int>(side(state));
+  Images im(ctx, q, s, s);
+  ops::MaskLoss loss(ctx);
+  device_loop(state, profiler, q, [&] { loss.forward_backward(q, im.pred, im.gt, im.mask, im.umask, 3, s, s, im.grad); });
+  state.SetItemsProcessed(state.iterations() * s * s);
+  state.SetBytesProcessed(state.iterations() * s * s * 3 * 6 * 4);  // pred, gt, grad r/w, 2 terms written
+  label_device(state);
+}
+BENCHMARK(BM_MaskLoss)->Arg(256)->Arg(512)->Arg(1024)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+size_t gaussians() { return smoke() ? 1000 : 100000; }
+
+void BM_LbsLoss(benchmark::State& state) {
+  auto& ctx = context();
+  ocl::Profiler profiler;
+  auto q = ctx.make_queue(&profiler);
+  const size_t n = gaussians();
+  ocl::DeviceBuffer<float> w(ctx, q, uniform(n * 16, 3)), t(ctx, q, uniform(n * 16, 4)), g(ctx, n * 16);
+  g.fill(q, 0.f);
+  ops::LbsLoss loss(ctx);
+  device_loop(state, profiler, q, [&] { loss.forward_backward(q, w, t, n, 1000.f, g); });
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * n));
+  label_device(state);
+}
+BENCHMARK(BM_LbsLoss)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+void BM_ColorScale(benchmark::State& state) {
+  auto& ctx = context();
+  ocl::Profiler profiler;
+  auto q = ctx.make_queue(&profiler);
+  const size_t n = gaussians();
+  ocl::DeviceBuffer<float> c(ctx, q, uniform(n * 3, 5)), s(ctx, q, uniform(n * 3, 6)), gc(ctx, n * 3), gs(ctx, n * 3);
+  gc.fill(q, 0.f);
+  gs.fill(q, 0.f);
+  ops::GaussianReg reg(ctx);
+  device_loop(state, profiler, q, [&] {
+    reg.color_loss(q, c, n, 3, 0.1f, gc);
+    reg.scale_loss(q, s, n, 100.f, gs);
+  });
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * n));
+  label_device(state);
+}
+BENCHMARK(BM_ColorScale)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+void BM_Adam(benchmark::State& state) {
+  auto& ctx = context();
+  ocl::Profiler profiler;
+  auto q = ctx.make_queue(&profiler);
+  const size_t n = smoke() ? 10000 : 1000000;
+  ocl::DeviceBuffer<float> p(ctx, q, uniform(n, 7)), g(ctx, q, uniform(n, 8));
+  ops::Adam adam(ctx, {{"means", 0, n / 4, 1.6e-4f}, {"rest", n / 4, n - n / 4, 1e-4f}}, n);
+  int it = 0;
+  device_loop(state, profiler, q, [&] { adam.step(q, p, g, it++); });
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * n));
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations() * n * 4 * 8));  // check + p, g, m, v read/write
+  label_device(state);
+}
+BENCHMARK(BM_Adam)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace handsplat::bench
+
+BENCHMARK_MAIN();

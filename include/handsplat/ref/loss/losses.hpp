@@ -1,0 +1,41 @@
+// Double-precision references of the training losses (seed paper eq. 4-7): masked SSIM, the mask
+// loss, L_LBS, L_color and L_scale, each returning its value and its gradient. Direct (non-separable)
+// formulas, independent of the kernels. Partners: kernels/loss/*.cl, host/ops/loss/, tests/ref/test_loss_*.cpp.
+#pragma once
+
+#include <vector>
+
+namespace handsplat::ref {
+
+struct LossGrad {
+  double value = 0.0;
+  std::vector<double> grad;  // d value / d input, same layout as the input
+};
+
+// Normalised 1-D Gaussian window of `size` taps (odd), sigma as given; the 2-D window is its outer product.
+std::vector<double> gaussian_window(int size = 11, double sigma = 1.5);
+
+// 1 − (Σ_p m(p) · mean_c SSIM_c(p)) / Σ_p m(p) over planar [C, H, W] images and an [H, W] mask;
+// local statistics from the 11x11 window with zero padding (conv2d, padding = 5). Empty mask: 0, 0.
+LossGrad ssim_loss(const std::vector<double>& pred, const std::vector<double>& gt, const std::vector<double>& mask,
+                   int channels, int height, int width, double c1 = 1e-4, double c2 = 9e-4);
+
+struct MaskLossD {
+  double in_mask = 0.0, background = 0.0;  // unweighted terms
+  double total = 0.0;                      // w_in * in_mask + w_bg * background
+  std::vector<double> grad;                // d total / d pred, [C, H, W]
+};
+// in_mask = mean over C·H·W of m(p)·|pred − gt| (l2: (pred − gt)²); background = mean of (1 − u(p))·pred.
+MaskLossD mask_loss(const std::vector<double>& pred, const std::vector<double>& gt, const std::vector<double>& mask,
+                    const std::vector<double>& union_mask, int channels, int height, int width, bool l2, double w_in,
+                    double w_bg);
+
+// Mean over n·16 of (w − t)²; grad with respect to w.
+LossGrad lbs_loss(const std::vector<double>& weights, const std::vector<double>& targets);
+
+// Mean over n·C of |c_i,k − mean_j c_j,k| (the mean is differentiated too); colors [n, C].
+LossGrad color_loss(const std::vector<double>& colors, int channels);
+// Mean over the n·3 entries of s²; scales [n, 3].
+LossGrad scale_loss(const std::vector<double>& scales);
+
+}  // namespace handsplat::ref

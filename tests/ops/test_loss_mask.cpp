@@ -1,0 +1,102 @@
+// The device mask loss (kernels/loss/mask_loss.cl) against the double reference: L1 and L2, odd
+// sizes, empty and full masks, gradient accumulation; and mask_union against a host maximum.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "handsplat/ops/loss/mask_loss.hpp"
+#include "handsplat/ref/loss/losses.hpp"
+#include "support/cl_fixture.hpp"
+
+namespace handsplat::test {
+namespace {
+
+constexpr double kValueRtol = 1e-5;  // float per-element terms, sums folded in double
+constexpr double kGradAtol = 1e-6;
+
+std::vector<float> uniform(size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::vector<float> v(n);
+  for (auto& x : v) x = u(rng);
+  return v;
+}
+std::vector<float> random_mask(size_t n, unsigned seed, double p) {
+  std::mt19937 rng(seed);
+  std::bernoulli_distribution b(p);
+  std::vector<float> m(n);
+  for (auto& v : m) v = b(rng) ? 1.f : 0.f;
+  return m;
+}
+std::vector<double> to_d(const std::vector<float>& v) { return {v.begin(), v.end()}; }
+
+class LossMask : public ClTest {
+ protected:
+  void compare(int C, int H, int W, const std::vector<float>& m, const std::vector<float>& u, ops::MaskNorm norm,
+               unsigned seed) {
+    const size_t P = static_cast<size_t>(H) * W;
+    const auto x = uniform(C * P, seed), y = uniform(C * P, seed + 1), g0 = uniform(C * P, seed + 2);
+    ocl::DeviceBuffer<float> dx(ctx_, queue_, x), dy(ctx_, queue_, y), dm(ctx_, queue_, m), du(ctx_, queue_, u),
+        dg(ctx_, queue_, g0);
+    ops::MaskLossOptions opt;
+    opt.norm = norm;
+    ops::MaskLoss loss(ctx_, opt);
+    const auto got = loss.forward_backward(queue_, dx, dy, dm, du, C, H, W, dg);
+    const auto want = ref::mask_loss(to_d(x), to_d(y), to_d(m), to_d(u), C, H, W, norm == ops::MaskNorm::kL2, 1.3, 10.0);
+    EXPECT_NEAR(got.in_mask, want.in_mask, 1e-7 + kValueRtol * want.in_mask);
+    EXPECT_NEAR(got.background, want.background, 1e-7 + kValueRtol * want.background);
+    EXPECT_NEAR(got.total, want.total, 1e-7 + kValueRtol * want.total);
+    const auto grad = dg.read(queue_);
+    for (size_t i = 0; i < grad.size(); ++i)
+      ASSERT_NEAR(grad[i], g0[i] + want.grad[i], kGradAtol) << "grad[" << i << "] " << C << "x" << H << "x" << W;
+  }
+};
+
+TEST_F(LossMask, L1AndL2OnOddSizes) {
+  for (auto norm : {ops::MaskNorm::kL1, ops::MaskNorm::kL2}) {
+    compare(3, 9, 13, random_mask(117, 1, 0.4), random_mask(117, 2, 0.7), norm, 10);
+    compare(3, 29, 37, random_mask(29 * 37, 3, 0.4), random_mask(29 * 37, 4, 0.7), norm, 20);
+  }
+}
+
+TEST_F(LossMask, EmptyAndFullMasks) {
+  const size_t P = 29 * 37;
+  compare(3, 29, 37, std::vector<float>(P, 0.f), std::vector<float>(P, 0.f), ops::MaskNorm::kL1, 30);  // all background
+  compare(3, 29, 37, std::vector<float>(P, 1.f), std::vector<float>(P, 1.f), ops::MaskNorm::kL1, 40);  // no background
+}
+
+TEST_F(LossMask, UnionIsPixelwiseMax) {
+  const int K = 3, H = 7, W = 19;
+  const size_t P = H * W;
+  std::vector<float> masks;
+  for (int k = 0; k < K; ++k) {
+    const auto m = random_mask(P, 50 + k, 0.3);
+    masks.insert(masks.end(), m.begin(), m.end());
+  }
+  ocl::DeviceBuffer<float> dm(ctx_, queue_, masks), du;
+  ops::MaskLoss loss(ctx_);
+  loss.mask_union(queue_, dm, K, H, W, du);
+  const auto u = du.read(queue_);
+  ASSERT_EQ(u.size(), P);
+  for (size_t p = 0; p < P; ++p)
+    EXPECT_EQ(u[p], std::max({masks[p], masks[P + p], masks[2 * P + p]})) << "union[" << p << "]";
+}
+
+TEST_F(LossMask, RejectsMismatchedSizes) {
+  ocl::DeviceBuffer<float> a(ctx_, 27), m(ctx_, 9), u(ctx_, 8), g(ctx_, 27);
+  ops::MaskLoss loss(ctx_);
+  EXPECT_THROW(
+      {
+        try {
+          loss.forward_backward(queue_, a, a, m, u, 3, 3, 3, g);
+        } catch (const std::invalid_argument& e) {
+          EXPECT_STREQ(e.what(), "MaskLoss: union_mask has 8 floats, expected H*W = 9");
+          throw;
+        }
+      },
+      std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace handsplat::test
