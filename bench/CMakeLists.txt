@@ -12,4 +12,5 @@ endfunction()
 
 handsplat_add_bench(cl SOURCES bench_cl.cpp LIBS handsplat_cl)
 handsplat_add_bench(raster SOURCES bench_raster.cpp LIBS handsplat)
+handsplat_add_bench(nn SOURCES bench_nn.cpp LIBS handsplat)
 handsplat_add_bench(loss SOURCES bench_loss.cpp LIBS handsplat)
