@@ -62,14 +62,16 @@ double stage_ms(const std::vector<ocl::KernelTiming>& t, std::initializer_list<c
   return ms;
 }
 
-void run(benchmark::State& state, bool backward) {
+void run(benchmark::State& state, bool backward, bool deterministic = false) {
   const size_t n = static_cast<size_t>(state.range(0));
   const int res = static_cast<int>(state.range(1));
   const auto& sc = scene(n, res);
   auto& ctx = context();
   ocl::Profiler profiler;
   auto q = ctx.make_queue(&profiler);
-  ops::Rasterizer r(ctx, {});
+  ops::RasterOptions options;
+  options.deterministic = deterministic;
+  ops::Rasterizer r(ctx, options);
   ops::DeviceGaussians g;
   g.upload(ctx, q, sc.gaussians);
   ops::RasterFrame f;
@@ -113,6 +115,7 @@ void run(benchmark::State& state, bool backward) {
 
 void BM_RasterForward(benchmark::State& s) { run(s, false); }
 void BM_RasterForwardBackward(benchmark::State& s) { run(s, true); }
+void BM_RasterForwardBackwardDeterministic(benchmark::State& s) { run(s, true, true); }
 
 void sizes(benchmark::internal::Benchmark* b) {
   if (smoke()) {
@@ -125,6 +128,7 @@ void sizes(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_RasterForward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.5);
 BENCHMARK(BM_RasterForwardBackward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.5);
+BENCHMARK(BM_RasterForwardBackwardDeterministic)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
 }  // namespace
 }  // namespace handsplat::bench

@@ -21,6 +21,7 @@ namespace {
 struct RenderArgs {
   std::string scene, camera, out, png, background = "0,0,0", grad_weights, grad_out;
   int tile_height = 16;
+  bool deterministic = false;
 };
 
 std::vector<float> parse_background(const std::string& text) {
@@ -55,6 +56,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
   ops::RasterOptions ropt;
   ropt.color = gaussians.color_mode;
   ropt.tile_height = a.tile_height;
+  ropt.deterministic = a.deterministic;
   ops::Rasterizer rasterizer(ctx, ropt);
   ops::DeviceGaussians dg;
   dg.upload(ctx, q, gaussians);
@@ -105,6 +107,8 @@ void register_render(CLI::App& app, GlobalOptions& global, Action& action) {
   cmd->add_option("--grad-out", args->grad_out, "PLY of dL/d(every stored property)");
   cmd->add_option("--tile-height", args->tile_height, "Rows per tile (a tuning knob; the image does not depend on it)")
       ->check(CLI::Range(1, 64));
+  cmd->add_flag("--deterministic", args->deterministic,
+                "Bit-identical gradients run to run (fixed-order sums instead of atomic adds)");
   cmd->add_option("--device", global.device, "OpenCL device: P:D or part of its name")->envname("HANDSPLAT_DEVICE");
   cmd->add_flag("--profile", global.profile, "Print device time per kernel");
   cmd->callback([args, &global, &action] { action = [args, &global] { return run_render(*args, global); }; });

@@ -5,11 +5,26 @@
 //   dC/dc_g = α_g T_g,   dC/dα_g = T_g (c_g − S_g),   d(1 − T_final)/dα_g = T_final / (1 − α_g),
 // and depth behaves as a colour with background 0. T_g is recovered as T_{g+1} / (1 − α_g).
 // α = o·exp(power) below the 0.99 cap (no gradient where the cap binds), power as in the forward.
-// Gradients are not accumulated with atomics: the lanes are summed in registers, the rows in local
-// memory in a fixed order, and one partial per (Gaussian, tile) pair is written at the pair's
-// emission index; project_gaussians_backward.cl sums a Gaussian's partials. Deterministic.
+// Lanes are summed in registers and rows in local memory in a fixed order; then, per (Gaussian,
+// tile) pair, either (default) one partial is written at the pair's emission index and
+// sum_gaussian_partials adds a Gaussian's partials in order — bit-identical run to run — or, with
+// ATOMIC_ACCUMULATE, it is added straight into the Gaussian's row with one compare-and-swap add
+// per value (32-bit integer atomics, which every OpenCL 1.2 device has; the order of the adds, and
+// so the last bits, then vary run to run).
 // Partners: host/ops/raster/rasterizer.cpp, host/ref/raster/ (reference backward).
 #include "raster/composite_common.clh"
+
+#ifdef ATOMIC_ACCUMULATE
+// Float add by compare-and-swap on the bits: correct on any OpenCL 1.2 device, without float atomics.
+inline void atomic_add_float(volatile __global float* p, const float v) {
+  volatile __global uint* u = (volatile __global uint*)p;
+  uint old = *u, assumed;
+  do {
+    assumed = old;
+    old = atomic_cmpxchg(u, assumed, as_uint(as_float(assumed) + v));
+  } while (old != assumed);
+}
+#endif
 
 __kernel void rasterize_backward(const int width, const int height, const uint tiles_x, const int has_v_alpha,
                                  const int has_v_depth,
@@ -28,7 +43,8 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
                                  __global const float* v_color,       // [CHANNELS, H, W] dL/dimage
                                  __global const float* v_alpha,       // [H, W] dL/dalpha (if has_v_alpha)
                                  __global const float* v_depth,       // [H, W] dL/ddepth (if has_v_depth)
-                                 __global float* partials) {          // [pairs, PARTIALS] out
+                                 __global float* partials) {          // [pairs, PARTIALS] out, or with
+                                                                      // ATOMIC_ACCUMULATE [n, PARTIALS] +=
   __local Batch B;
   __local float l_part[BATCH * TILE_H * PARTIALS];
   const uint tile = get_group_id(1) * tiles_x + get_group_id(0);
@@ -87,10 +103,12 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
   uint used = 0;
   for (int r = 0; r < TILE_H; ++r) used = max(used, (uint)l_max[r]);
   const uint len = min(end - start, used);
+#ifndef ATOMIC_ACCUMULATE
   for (uint k = len + (uint)row; k < end - start; k += TILE_H) {
     __global float* dst = partials + (size_t)sorted_vals[start + k] * PARTIALS;
     for (int q = 0; q < PARTIALS; ++q) dst[q] = 0.f;
   }
+#endif
   // Batches from the back of that prefix; the first batch may be partial so later ones align.
   const uint batches = (len + BATCH - 1) / BATCH;
   for (uint bi = batches; bi-- > 0;) {
@@ -148,8 +166,14 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
       for (int r = 0; r < TILE_H; ++r)
         for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * TILE_H + r) * PARTIALS + q];
+#ifdef ATOMIC_ACCUMULATE
+      __global float* dst = partials + (size_t)B.g[k] * PARTIALS;  // [n, PARTIALS], zeroed by the host
+      for (int q = 0; q < PARTIALS; ++q)
+        if (acc[q] != 0.f) atomic_add_float(dst + q, acc[q]);
+#else
       __global float* dst = partials + (size_t)B.e[k] * PARTIALS;
       for (int q = 0; q < PARTIALS; ++q) dst[q] = acc[q];
+#endif
     }
   }
 }

@@ -52,7 +52,7 @@ class RasterBackward : public ClTest {
     return grads.download(queue_);
   }
 
-  void compare(const SceneSpec& spec, const std::vector<float>& bg, bool with_alpha_depth) {
+  void compare(const SceneSpec& spec, const std::vector<float>& bg, bool with_alpha_depth, bool deterministic = false) {
     const auto cam = scene_camera(spec);
     const auto g = random_scene(spec, cam);
     const auto gd = ref::to_double(g);
@@ -61,6 +61,7 @@ class RasterBackward : public ClTest {
     const auto w = random_weights(cam.width, cam.height, C, spec.seed + 100, skip);
     ops::RasterOptions opt;
     opt.color = spec.color;
+    opt.deterministic = deterministic;
     const auto got = device_grads(g, cam, bg, opt, w, with_alpha_depth);
     // The reference takes interleaved [H*W*C] colour weights.
     const size_t P = static_cast<size_t>(cam.width) * cam.height;
@@ -97,6 +98,11 @@ TEST_F(RasterBackward, RgbColourOnlyMatchesReference) { compare(small_scene(1), 
 
 TEST_F(RasterBackward, RgbWithAlphaAndDepthMatchesReference) { compare(small_scene(2), {0.f, 0.f, 0.f}, true); }
 
+TEST_F(RasterBackward, DeterministicModeMatchesReference) {
+  compare(small_scene(1), {0.2f, 0.4f, 0.6f}, false, true);
+  compare(small_scene(2), {0.f, 0.f, 0.f}, true, true);
+}
+
 TEST_F(RasterBackward, FiveFeatureChannelsMatchReference) {
   auto s = small_scene(3);
   s.color = raster::ColorMode::features(5);
@@ -119,13 +125,20 @@ TEST_F(RasterBackward, GradientsAreBitIdenticalRunToRun) {
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
   const auto w = random_weights(cam.width, cam.height, 3, 9, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
-  const auto a = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
-  const auto b = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  ops::RasterOptions det;
+  det.deterministic = true;
+  const auto a = device_grads(g, cam, {0.f, 0.f, 0.f}, det, w, true);
+  const auto b = device_grads(g, cam, {0.f, 0.f, 0.f}, det, w, true);
   EXPECT_EQ(a.means, b.means);
   EXPECT_EQ(a.quats, b.quats);
   EXPECT_EQ(a.scales, b.scales);
   EXPECT_EQ(a.opacities, b.opacities);
   EXPECT_EQ(a.colors, b.colors);
+  // The atomic mode adds the same per-tile partials in another order: equal up to rounding.
+  const auto c = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  expect_grads_near(c.means, std::vector<double>(a.means.begin(), a.means.end()), 1e-4, 1e-6, "atomic v_means");
+  expect_grads_near(c.opacities, std::vector<double>(a.opacities.begin(), a.opacities.end()), 1e-4, 1e-6, "atomic v_opacities");
+  expect_grads_near(c.colors, std::vector<double>(a.colors.begin(), a.colors.end()), 1e-4, 1e-6, "atomic v_colors");
 }
 
 TEST_F(RasterBackward, EmptySceneAndCulledGaussiansGetZeroGradients) {

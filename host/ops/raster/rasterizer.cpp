@@ -132,8 +132,10 @@ Rasterizer::Rasterizer(ocl::Context& ctx, const RasterOptions& options) : ctx_(c
 void Rasterizer::ensure_backward_kernels() {
   // Built on first use: forward-only users (rendering, evaluation) never compile them.
   if (backward_.name().empty()) {
-    backward_ = ocl::Kernel(ctx_.program("raster/rasterize_backward.cl", build_options(options_, true, false, true)),
-                            "rasterize_backward");
+    const std::string accumulate = options_.deterministic ? "" : " -DATOMIC_ACCUMULATE";
+    backward_ = ocl::Kernel(
+        ctx_.program("raster/rasterize_backward.cl", build_options(options_, true, false, true) + accumulate),
+        "rasterize_backward");
     sum_partials_ = ocl::Kernel(
         ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
         "sum_gaussian_partials");
@@ -248,7 +250,12 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
   const size_t n = g.count;
   const int C = f.channels;
   const size_t partials_per_pair = static_cast<size_t>(7 + C);
-  f.partials.resize(ctx_, f.pairs * partials_per_pair);
+  f.summed.resize(ctx_, n * partials_per_pair);
+  if (options_.deterministic) {
+    f.partials.resize(ctx_, f.pairs * partials_per_pair);
+  } else {
+    f.summed.fill(q, 0.f);
+  }
   grads.means.resize(ctx_, n * 3);
   grads.quats.resize(ctx_, n * 4);
   grads.scales.resize(ctx_, n * 3);
@@ -259,12 +266,15 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
                  cl_int{v_depth != nullptr}, f.ranges.get(), f.pair_vals.get(), f.pair_gaussian.get(), f.xy.get(),
                  f.conic.get(), g.opacities.get(), f.depths.get(), f.radius.get(), f.rgb.get(), f.background.get(),
                  f.final_T.get(), f.final_count.get(), v_color.get(), v_alpha ? v_alpha->get() : v_color.get(),
-                 v_depth ? v_depth->get() : v_color.get(), f.partials.get());
+                 v_depth ? v_depth->get() : v_color.get(),
+                 options_.deterministic ? f.partials.get() : f.summed.get());
   q.launch(backward_, cl::NDRange(f.tiles_x, static_cast<size_t>(f.tiles_y) * options_.tile_height),
            cl::NDRange(1, options_.tile_height));
-  f.summed.resize(ctx_, n * partials_per_pair);
-  sum_partials_.args(static_cast<cl_uint>(n), f.tiles_touched.get(), f.gauss_offset.get(), f.partials.get(), f.summed.get());
-  q.launch(sum_partials_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));
+  if (options_.deterministic) {
+    sum_partials_.args(static_cast<cl_uint>(n), f.tiles_touched.get(), f.gauss_offset.get(), f.partials.get(),
+                       f.summed.get());
+    q.launch(sum_partials_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));
+  }
   project_backward_.args(static_cast<cl_uint>(n), f.camera.get(), g.means.get(), g.quats.get(), g.scales.get(),
                          g.colors.get(), f.conic.get(), f.tiles_touched.get(), f.summed.get(),
                          grads.means.get(), grads.quats.get(), grads.scales.get(), grads.opacities.get(),

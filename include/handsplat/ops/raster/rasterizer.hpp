@@ -20,6 +20,10 @@ struct RasterOptions {
   int tile_width = 16;   // pixels per tile row, held as vector lanes: 4, 8 or 16
   int tile_height = 16;  // rows per tile = work-items per work-group
   int batch = 64;        // Gaussians staged in local memory at a time
+  // true: per-(Gaussian, tile) partials summed in a fixed order, gradients bit-identical run to
+  // run. false: partials added with compare-and-swap atomics, no partials buffer (less memory);
+  // equal up to float rounding.
+  bool deterministic = false;
 };
 
 // Gaussians resident on the device (activated values, the layout of raster::Gaussians).
