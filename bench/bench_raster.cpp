@@ -88,10 +88,13 @@ void run(benchmark::State& state, bool backward, bool deterministic = false) {
   step();  // builds programs, sizes buffers, specialises work-group functions
   step();
   profiler.clear();
+  double wall = 0;
   for (auto _ : state) {
     const auto t0 = Clock::now();
     step();
-    state.SetIterationTime(std::chrono::duration<double>(Clock::now() - t0).count());
+    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+    wall += dt;
+    state.SetIterationTime(dt);
   }
   const auto timings = profiler.collect();
   const double it = static_cast<double>(state.iterations());
@@ -106,9 +109,11 @@ void run(benchmark::State& state, bool backward, bool deterministic = false) {
   state.counters["gaussians_per_s"] = benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["keys_per_s"] = benchmark::Counter(static_cast<double>(f.pairs), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["evals_per_s"] = benchmark::Counter(evaluations, benchmark::Counter::kIsIterationInvariantRate);
-  if (!backward && (!smoke() || n <= 2000)) {
-    // Mean iteration seconds from the device time sum is not what users wait for: use wall time.
-    state.counters["ref_forward_s"] = reference_seconds(n, res);
+  // The single-threaded reference takes minutes beyond 100k Gaussians at 512²: time it up to there.
+  if (!backward && n <= 100'000 && res <= 512) {
+    const double ref_s = reference_seconds(n, res);
+    state.counters["ref_forward_s"] = ref_s;
+    state.counters["speedup_vs_ref"] = ref_s * it / std::max(1e-9, wall);
   }
   label_device(state);
 }
@@ -126,9 +131,9 @@ void sizes(benchmark::internal::Benchmark* b) {
     for (int64_t res : {256, 512, 1024}) b->Args({n, res});
 }
 
-BENCHMARK(BM_RasterForward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.5);
-BENCHMARK(BM_RasterForwardBackward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.5);
-BENCHMARK(BM_RasterForwardBackwardDeterministic)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.5);
+BENCHMARK(BM_RasterForward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterForwardBackward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterForwardBackwardDeterministic)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
 
 }  // namespace
 }  // namespace handsplat::bench
