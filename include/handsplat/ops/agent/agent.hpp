@@ -1,0 +1,90 @@
+// One Gaussian agent on the device: triplane features at the canonical centres μ, an appearance decoder
+// (colour, sigmoid) and for hands a deformation decoder (LBS weights, softmax over 16 joints), posed by
+// the frame's transforms into ops::DeviceGaussians for the rasterizer; backward from the rasterizer's
+// DeviceGaussianGrads to μ, the planes, every weight and bias, and dL/dA_k of the frame's transforms.
+// This is the released-code configuration (hand rotation, scale and offset fixed at their initial
+// values, opacity constant) by default; AgentConfig::learn_geometry adds the paper's geometry head.
+// Partners: host/ops/agent/agent.cpp, include/handsplat/ops/agent/agent_ops.hpp, tests/ops/test_agent_model.cpp.
+#pragma once
+
+#include <memory>
+
+#include "handsplat/models/agent_init.hpp"
+#include "handsplat/ops/agent/agent_ops.hpp"
+#include "handsplat/ops/raster/rasterizer.hpp"
+
+namespace handsplat::ops {
+
+struct AgentConfig {
+  int resolution = 256;                       // R
+  int channels = 32;                          // C (decoder input 3C)
+  std::vector<int> appearance = {64, 64};     // hidden widths (HUGS), then a 3-wide colour head
+  std::vector<int> deformation = {128, 128};  // hidden widths, then a K-wide LBS head (hands only)
+  float lbs_temperature = 1.f;                // τ of the LBS softmax
+  bool learn_lbs = true;                      // hands: decode LBS weights (else the initial ones)
+  bool learn_geometry = false;  // paper mode: decode (δq, δs, δx); false = the released code's fixed geometry
+  std::vector<int> geometry = {128, 128};  // hidden widths, then the 10-wide geometry head
+  float opacity = 1.f;                     // constant opacity (released code: 1 for hands)
+  unsigned seed = 1;                       // weight initialisation
+  float box_margin = 0.1f;                 // triplane box = init bounding box grown by this fraction
+};
+
+struct AgentLayer {
+  ocl::DeviceBuffer<float> W, b;  // [out, in], [out]
+};
+
+struct AgentGrads {
+  ocl::DeviceBuffer<float> means;   // dL/dμ [n, 3]
+  ocl::DeviceBuffer<float> planes;  // [3, R, R, C]
+  std::vector<AgentLayer> appearance, deformation, geometry;
+  std::vector<double> transforms;  // dL/dA_k [K, 12] with the rotation path folded in (ref::fold_quat_grads)
+};
+
+class Agent {
+ public:
+  // K = init.joints (16: hand, LBS) or 1 for an object (init.joints = 0).
+  Agent(ocl::Context& ctx, ocl::Queue& q, const models::AgentInit& init, const AgentConfig& config = {});
+
+  size_t size() const { return n_; }
+  int joints() const { return K_; }
+  const AgentConfig& config() const { return config_; }
+
+  // Learnable state (device), in the layouts of the kernels.
+  ocl::DeviceBuffer<float> means;   // μ [n, 3] canonical
+  ocl::DeviceBuffer<float> planes;  // [3, R, R, C]
+  std::vector<AgentLayer> appearance, deformation, geometry;
+
+  // Poses with transforms [K, 12] (hands: HandOutput::transforms; objects: ref::rigid_transform(Φ, Γ, s)).
+  void forward(ocl::Queue& q, const std::vector<double>& transforms, DeviceGaussians& out);
+  // Needs the last forward. Blocks (reads the joint gradients).
+  void backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& grads);
+
+ private:
+  void run_mlp(ocl::Queue& q, std::vector<Dense>& layers, std::vector<AgentLayer>& params,
+               std::vector<ocl::DeviceBuffer<float>>& z, std::vector<ocl::DeviceBuffer<float>>& y);
+  void back_mlp(ocl::Queue& q, std::vector<Dense>& layers, std::vector<AgentLayer>& params,
+                std::vector<ocl::DeviceBuffer<float>>& z, std::vector<ocl::DeviceBuffer<float>>& y,
+                const ocl::DeviceBuffer<float>& v_out, std::vector<AgentLayer>& grads,
+                ocl::DeviceBuffer<float>& v_feats);
+  void axpy(ocl::Queue& q, size_t count, const ocl::DeviceBuffer<float>& x, ocl::DeviceBuffer<float>& y);
+
+  ocl::Context& ctx_;
+  AgentConfig config_;
+  size_t n_;
+  int K_;
+  TriplaneSampler triplane_;
+  Pose pose_;
+  Heads heads_;
+  ocl::Kernel axpy_;
+  std::vector<Dense> app_layers_, def_layers_, geo_layers_;
+  ocl::DeviceBuffer<float> xc_, qc_, sc_, v_raw_geo_, v_feats3_;
+  std::vector<ocl::DeviceBuffer<float>> geo_z_, geo_y_;
+  ocl::DeviceBuffer<float> quats0_, scales0_, weights0_, prior_, ones_;
+  ocl::DeviceBuffer<float> feats_, lbs_, v_raw_, v_feats_, v_feats2_, v_mlp_a_, v_mlp_b_, v_means_tri_;
+  std::vector<ocl::DeviceBuffer<float>> app_z_, app_y_, def_z_, def_y_;
+  std::vector<float> A_, Q_;
+  std::vector<double> Ad_, Qd_;
+  float scale_ = 1.f;
+};
+
+}  // namespace handsplat::ops
