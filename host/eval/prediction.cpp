@@ -8,11 +8,10 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <random>
 #include <set>
 #include <stdexcept>
-#include <system_error>
 
+#include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/gaussian_ply.hpp"
 
 namespace handsplat::eval {
@@ -76,31 +75,6 @@ json parse_json_file(const fs::path& file) {
     return json::parse(in);
   } catch (const json::exception& e) {
     throw std::runtime_error(fmt::format("{}: invalid JSON: {}", file.string(), e.what()));
-  }
-}
-
-void write_text_atomic(const fs::path& path, const std::string& text) {
-  std::random_device rd;
-  const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
-  const fs::path tmp = dir / fmt::format(".{}.tmp{:08x}", path.filename().string(), rd());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(fmt::format("{}: cannot create (writing {})", tmp.string(), path.string()));
-    out << text;
-    out.flush();
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw std::runtime_error(fmt::format("{}: write failed", tmp.string()));
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignore;
-    fs::remove(tmp, ignore);
-    throw std::runtime_error(
-        fmt::format("{}: cannot rename {} into place: {}", path.string(), tmp.string(), ec.message()));
   }
 }
 
@@ -292,7 +266,7 @@ void write_prediction_json(const fs::path& dir, const Prediction& p) {
     check(h->valid.size(), std::string(side) + ".valid");
     j[side] = hand_to_json(*h);
   }
-  write_text_atomic(dir / kPredictionFile, j.dump(1) + "\n");
+  io::write_file_atomically(dir / kPredictionFile, j.dump(1) + "\n");
 }
 
 HandModels load_hand_models(const fs::path& models_dir, const std::string& name, bool right, bool left) {
@@ -420,7 +394,7 @@ Evaluation evaluate_initial_estimate(const fs::path& seq_dir, const fs::path& mo
 }
 
 void write_evaluation_json(const fs::path& path, const Evaluation& evaluation) {
-  write_text_atomic(path, to_json(evaluation).dump(2) + "\n");
+  io::write_file_atomically(path, to_json(evaluation).dump(2) + "\n");
 }
 
 }  // namespace handsplat::eval

@@ -3,15 +3,14 @@
 #include "handsplat/io/camera_json.hpp"
 
 #include <fmt/format.h>
-#include <unistd.h>
 
 #include <Eigen/LU>  // determinant()
-#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
 #include <stdexcept>
-#include <system_error>
+
+#include "handsplat/io/atomic_file.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -72,12 +71,6 @@ int image_side(const nlohmann::json& j, const std::string& source, const char* f
     throw field_error(source, field, fmt::format("is {}, expected an integer in 1..{}", d, kMaxImageSide));
   }
   return static_cast<int>(d);
-}
-
-fs::path temp_path_beside(const fs::path& path) {
-  static std::atomic<unsigned> counter{0};
-  return path.parent_path() /
-         fmt::format(".{}.tmp{}_{}{}", path.filename().string(), ::getpid(), counter++, path.extension().string());
 }
 
 }  // namespace
@@ -173,24 +166,7 @@ raster::Camera read_camera_json(const fs::path& path) {
 void write_camera_json(const fs::path& path, const raster::Camera& camera) {
   const nlohmann::json j = camera_to_json(camera);
   camera_from_json(j, path.string());  // never write a camera that read_camera_json would reject
-  const std::string text = j.dump(2) + "\n";
-  const fs::path tmp = temp_path_beside(path);
-  try {
-    std::ofstream out(tmp, std::ios::trunc);
-    if (!out) throw std::runtime_error(fmt::format("{}: cannot open temporary file {}", path.string(), tmp.string()));
-    out << text;
-    out.close();
-    if (!out) throw std::runtime_error(fmt::format("{}: write failed (disk full?)", path.string()));
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec)
-      throw std::runtime_error(
-          fmt::format("{}: cannot move temporary file into place: {}", path.string(), ec.message()));
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw;
-  }
+  write_file_atomically(path, j.dump(2) + "\n");
 }
 
 }  // namespace handsplat::io

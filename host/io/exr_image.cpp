@@ -9,14 +9,13 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <fmt/format.h>
-#include <unistd.h>
 
-#include <atomic>
 #include <cmath>
 #include <set>
 #include <stdexcept>
 #include <system_error>
 
+#include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/camera_json.hpp"  // kMaxImageSide
 
 namespace handsplat::io {
@@ -26,12 +25,6 @@ namespace fs = std::filesystem;
 
 std::runtime_error error(const fs::path& path, const std::string& what) {
   return std::runtime_error(fmt::format("{}: {}", path.string(), what));
-}
-
-fs::path temp_path_beside(const fs::path& path) {
-  static std::atomic<unsigned> counter{0};
-  return path.parent_path() /
-         fmt::format(".{}.tmp{}_{}{}", path.filename().string(), ::getpid(), counter++, path.extension().string());
 }
 
 std::string channel_list(const ExrImage& img) {
@@ -63,9 +56,8 @@ void write_exr(const fs::path& path, int width, int height, const std::vector<Ex
     if (!seen.insert(c.name).second) throw error(path, fmt::format("channel '{}' given twice", c.name));
     if (c.data == nullptr) throw error(path, fmt::format("channel '{}' has no data (null pointer)", c.name));
   }
-  const fs::path tmp = temp_path_beside(path);
-  try {
-    {
+  write_atomically(path, [&](const fs::path& tmp) {
+    try {
       Imf::Header header(width, height);
       header.compression() = Imf::ZIP_COMPRESSION;
       Imf::FrameBuffer fb;
@@ -77,19 +69,11 @@ void write_exr(const fs::path& path, int width, int height, const std::vector<Ex
       Imf::OutputFile file(tmp.c_str(), header);
       file.setFrameBuffer(fb);
       file.writePixels(height);
-    }  // the destructor writes the line-offset table, so the file is complete only here
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) throw error(path, fmt::format("cannot move temporary file into place: {}", ec.message()));
-  } catch (const Iex::BaseExc& e) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw error(path, fmt::format("OpenEXR write failed: {}", e.what()));
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw;
-  }
+      // the destructor writes the line-offset table, so the file is complete only when this scope ends
+    } catch (const Iex::BaseExc& e) {
+      throw error(path, fmt::format("OpenEXR write failed: {}", e.what()));
+    }
+  });
 }
 
 ExrImage read_exr(const fs::path& path) {

@@ -4,10 +4,8 @@
 #include "handsplat/io/gaussian_ply.hpp"
 
 #include <fmt/format.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <bit>
 #include <charconv>
 #include <cmath>
@@ -18,6 +16,8 @@
 #include <stdexcept>
 #include <string_view>
 #include <system_error>
+
+#include "handsplat/io/atomic_file.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -408,12 +408,6 @@ Columns required_columns(const GaussianPly& ply) {
   return c;
 }
 
-fs::path temp_path_beside(const fs::path& path) {
-  static std::atomic<unsigned> counter{0};
-  return path.parent_path() /
-         fmt::format(".{}.tmp{}_{}{}", path.filename().string(), ::getpid(), counter++, path.extension().string());
-}
-
 void check_size(const std::string& what, size_t got, size_t want, const std::string& formula) {
   if (got != want) {
     throw std::runtime_error(
@@ -485,8 +479,8 @@ void write_gaussian_ply(const fs::path& path, const GaussianPly& ply) {
   for (const std::string& name : ply.properties) header += fmt::format("property float {}\n", name);
   header += "end_header\n";
 
-  const fs::path tmp = temp_path_beside(path);
-  try {
+  // Streamed from ply.values rather than through write_file_atomically, so a multi-GB scene is never held twice.
+  write_atomically(path, [&](const fs::path& tmp) {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw error(path, fmt::format("cannot open temporary file {} for writing", tmp.string()));
     out.write(header.data(), static_cast<std::streamsize>(header.size()));
@@ -503,14 +497,7 @@ void write_gaussian_ply(const fs::path& path, const GaussianPly& ply) {
     }
     out.close();
     if (!out) throw error(path, "write failed (disk full?)");
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) throw error(path, fmt::format("cannot move temporary file into place: {}", ec.message()));
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw;
-  }
+  });
 }
 
 raster::Gaussians activate(const GaussianPly& ply) {

@@ -4,12 +4,12 @@
 
 #include <fmt/format.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/npy.hpp"
 
 namespace handsplat::io {
@@ -36,23 +36,6 @@ std::vector<float> read_array(const fs::path& dir, const std::string& name, cons
     return a.to_float();
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: {}", file.string(), e.what()));
-  }
-}
-
-void write_text_atomic(const fs::path& path, const std::string& text) {
-  static std::atomic<unsigned> counter{0};
-  const fs::path tmp = path.string() + fmt::format(".tmp{}", counter++);
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    if (!f) throw std::runtime_error(fmt::format("{}: cannot open for writing", tmp.string()));
-    f << text;
-    if (!f) throw std::runtime_error(fmt::format("{}: write failed", tmp.string()));
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw std::runtime_error(fmt::format("{}: cannot rename into place", path.string()));
   }
 }
 
@@ -137,7 +120,7 @@ void save_lpips_weights(const fs::path& dir, const ref::nn::LpipsWeights& w) {
   }
   json j = {
       {"format", "handsplat-lpips"}, {"version", 1}, {"net", "vgg"}, {"lpips", "0.1"}, {"blocks", w.config.blocks}};
-  write_text_atomic(dir / kLpipsHeader, j.dump(2) + "\n");
+  write_file_atomically(dir / kLpipsHeader, j.dump(2) + "\n");
 }
 
 LpipsWeightsLookup find_lpips_weights(const fs::path& dir_in) {

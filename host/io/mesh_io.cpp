@@ -17,6 +17,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "handsplat/io/atomic_file.hpp"
+
 namespace handsplat::io {
 namespace {
 
@@ -36,18 +38,11 @@ std::vector<char> read_all(const std::filesystem::path& path) {
   return bytes;
 }
 
-// Writes `bytes` to a temp file beside `path`, then renames, so readers never see a partial mesh.
-void write_atomically(const std::filesystem::path& path, const std::string& bytes) {
+// Creates the folder first (mesh writers accept a fresh output path), then replaces the file atomically
+// so readers never see a partial mesh.
+void write_mesh_file(const std::filesystem::path& path, const std::string& bytes) {
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
-  auto tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw mesh_error(path, "cannot open for writing");
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out) throw mesh_error(path, "write failed");
-  }
-  std::filesystem::rename(tmp, path);
+  write_file_atomically(path, bytes);
 }
 
 struct MeshBuilder {
@@ -472,7 +467,7 @@ void write_obj(const std::filesystem::path& path, const TriMesh& mesh) {
   }
   for (int f = 0; f < mesh.num_faces(); ++f)
     out += fmt::format("f {} {} {}\n", mesh.faces(f, 0) + 1, mesh.faces(f, 1) + 1, mesh.faces(f, 2) + 1);
-  write_atomically(path, out);
+  write_mesh_file(path, out);
 }
 
 void write_ply_mesh(const std::filesystem::path& path, const TriMesh& mesh, PlyEncoding encoding) {
@@ -510,7 +505,7 @@ void write_ply_mesh(const std::filesystem::path& path, const TriMesh& mesh, PlyE
       out += fmt::format("3 {} {} {}\n", mesh.faces(f, 0), mesh.faces(f, 1), mesh.faces(f, 2));
     }
   }
-  write_atomically(path, out);
+  write_mesh_file(path, out);
 }
 
 }  // namespace handsplat::io

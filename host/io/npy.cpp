@@ -10,9 +10,10 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
-#include <random>
 #include <stdexcept>
-#include <system_error>
+#include <string_view>
+
+#include "handsplat/io/atomic_file.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -158,28 +159,7 @@ std::vector<unsigned char> fortran_to_c(const std::vector<unsigned char>& in, co
 }
 
 void write_atomic(const std::filesystem::path& path, const std::vector<unsigned char>& bytes) {
-  std::random_device rd;
-  const std::filesystem::path tmp =
-      path.parent_path() / fmt::format(".{}.tmp{:08x}", path.filename().string(), rd());
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) fail(path, fmt::format("cannot open temporary file {} for writing", tmp.string()));
-    f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    f.flush();
-    if (!f) {
-      f.close();
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      fail(path, "write failed (disk full?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ec2;
-    std::filesystem::remove(tmp, ec2);
-    fail(path, fmt::format("cannot rename temporary file into place: {}", ec.message()));
-  }
+  write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 int64_t checked_product(const std::vector<int64_t>& shape, const std::filesystem::path& path) {

@@ -1,17 +1,18 @@
-// 8-bit PNG writer for float images (clamp, round, RGB->BGR for OpenCV), atomic via a temp .png + rename.
+// 8-bit PNG writer for float images (clamp, round, RGB->BGR for OpenCV), encoded in memory and written
+// atomically through io::write_file_atomically.
 // Partners: include/handsplat/io/png_image.hpp, tests/io/test_exr_image.cpp.
 #include "handsplat/io/png_image.hpp"
 
 #include <fmt/format.h>
-#include <unistd.h>
 
-#include <atomic>
 #include <cmath>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
-#include <system_error>
+#include <string_view>
+#include <vector>
 
+#include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/camera_json.hpp"  // kMaxImageSide
 
 namespace handsplat::io {
@@ -50,28 +51,17 @@ void write_png(const fs::path& path, int width, int height, int channels, const 
       for (int c = 0; c < channels; ++c) row[x * channels + c] = to_byte(px[order[c]]);
     }
   }
-  static std::atomic<unsigned> counter{0};
-  // The temp name keeps the .png extension: imwrite picks the codec from it.
-  const fs::path tmp =
-      path.parent_path() / fmt::format(".{}.tmp{}_{}.png", path.filename().string(), ::getpid(), counter++);
+  // Encoded in memory with an explicit ".png" codec, so the output name needs no particular extension.
+  std::vector<unsigned char> bytes;
   bool ok = false;
-  std::string why = "cv::imwrite returned false";
+  std::string why = "cv::imencode returned false";
   try {
-    ok = cv::imwrite(tmp.string(), img);
+    ok = cv::imencode(".png", img, bytes);
   } catch (const cv::Exception& e) {
     why = e.what();
   }
-  std::error_code ec;
-  if (!ok) {
-    fs::remove(tmp, ec);
-    throw error(path, fmt::format("PNG write failed: {}", why));
-  }
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignored;
-    fs::remove(tmp, ignored);
-    throw error(path, fmt::format("cannot move temporary file into place: {}", ec.message()));
-  }
+  if (!ok) throw error(path, fmt::format("PNG write failed: {}", why));
+  write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 }  // namespace handsplat::io

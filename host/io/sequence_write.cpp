@@ -9,7 +9,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <string_view>
 
+#include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/npy.hpp"
 #include "handsplat/io/sequence.hpp"
 
@@ -22,15 +24,7 @@ namespace {
 
 void write_bytes_atomically(const fs::path& path, const void* data, size_t size) {
   fs::create_directories(path.parent_path());
-  fs::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(fmt::format("{}: cannot open for writing", path.string()));
-    out.write(static_cast<const char*>(data), static_cast<std::streamsize>(size));
-    if (!out) throw std::runtime_error(fmt::format("{}: write failed", path.string()));
-  }
-  fs::rename(tmp, path);
+  write_file_atomically(path, std::string_view(static_cast<const char*>(data), size));
 }
 
 // Per-frame rows stay on one line each, so a 48-frame file is 48 readable lines per field.

@@ -5,9 +5,9 @@
 
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <random>
 #include <stdexcept>
 
+#include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/npy.hpp"
 #include "handsplat/models/hand_model.hpp"
 
@@ -54,28 +54,6 @@ struct JsonFile {
     return out;
   }
 };
-
-void write_text_atomic(const fs::path& path, const std::string& text) {
-  std::random_device rd;
-  const fs::path tmp = path.parent_path() / fmt::format(".{}.tmp{:08x}", path.filename().string(), rd());
-  {
-    std::ofstream f(tmp, std::ios::trunc);
-    if (!f) throw std::runtime_error(fmt::format("{}: cannot open {} for writing", path.string(), tmp.string()));
-    f << text;
-    f.flush();
-    if (!f) {
-      f.close();
-      fs::remove(tmp);
-      throw std::runtime_error(fmt::format("{}: write failed", path.string()));
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw std::runtime_error(fmt::format("{}: cannot rename into place", path.string()));
-  }
-}
 
 }  // namespace
 
@@ -205,7 +183,7 @@ void HandModel::save(const fs::path& dir, bool float64) const {
   j["files"] = {{"v_template", "v_template.npy"}, {"faces", "faces.npy"},       {"j_regressor", "j_regressor.npy"},
                 {"weights", "weights.npy"},       {"shapedirs", "shapedirs.npy"}, {"posedirs", "posedirs.npy"},
                 {"hands_mean", "hands_mean.npy"}};
-  write_text_atomic(dir / "model.json", j.dump(2) + "\n");
+  io::write_file_atomically(dir / "model.json", j.dump(2) + "\n");
 }
 
 }  // namespace handsplat::models

@@ -1,4 +1,4 @@
-// 8-bit PNG previews of float images: clamp to [0, 1], round, write atomically via OpenCV.
+// 8-bit PNG previews of float images: clamp to [0, 1], round, encode with OpenCV, write atomically.
 // Partners: host/io/png_image.cpp, tested in tests/io/test_exr_image.cpp (the image-file tests).
 #pragma once
 
