@@ -80,7 +80,14 @@ std::vector<std::string_view> split_words(std::string_view line) {
   return words;
 }
 
-// Decodes one binary scalar of type `t` at `p` into double.
+template <class T>
+double load_as_double(const unsigned char* b) {
+  T v;
+  std::memcpy(&v, b, sizeof v);
+  return static_cast<double>(v);
+}
+
+// Decodes one binary scalar of type `t` (an index into kTypes) at `p` into double.
 double decode(const unsigned char* p, int t, bool swap) {
   unsigned char b[8];
   const int n = kTypes[t].bytes;
@@ -89,48 +96,11 @@ double decode(const unsigned char* p, int t, bool swap) {
   } else {
     std::memcpy(b, p, n);
   }
-  switch (t) {
-    case 0: {
-      int8_t v;
-      std::memcpy(&v, b, 1);
-      return v;
-    }
-    case 1: {
-      uint8_t v;
-      std::memcpy(&v, b, 1);
-      return v;
-    }
-    case 2: {
-      int16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case 3: {
-      uint16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case 4: {
-      int32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case 5: {
-      uint32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case 6: {
-      float v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    default: {
-      double v;
-      std::memcpy(&v, b, 8);
-      return v;
-    }
-  }
+  using Loader = double (*)(const unsigned char*);
+  static constexpr Loader kLoaders[] = {load_as_double<int8_t>,  load_as_double<uint8_t>, load_as_double<int16_t>,
+                                        load_as_double<uint16_t>, load_as_double<int32_t>, load_as_double<uint32_t>,
+                                        load_as_double<float>,   load_as_double<double>};
+  return kLoaders[t < 7 ? t : 7](b);
 }
 
 struct Header {
