@@ -82,7 +82,8 @@ __kernel void ssim_blur_v(const int width, const int height,
 // global (ceil(W/16), H, C). With A1 = 2 μx μy + C1, A2 = 2 σxy + C2, B1 = μx² + μy² + C1,
 // B2 = σx² + σy² + C2 and s = A1 A2 / (B1 B2) written in the raw moments (μx, E[x²], E[xy]):
 //   ∂s/∂μx = s (2μy/A1 − 2μx/B1 + 2μx/B2 − 2μy/A2),  ∂s/∂E[x²] = −s/B2,  ∂s/∂E[xy] = 2s/A2,
-// each scaled by g = gscale · m(p) (gscale = −1 / (C Σm), the loss's derivative in s).
+// each scaled by g = gscale · m(p) (gscale = −1 / (C Σm), the loss's derivative in s); with
+// r = 1 / (B1 B2): ∂s/∂μx = 2μy r (A2 − A1) + 2μx s (1/B2 − 1/B1) and ∂s/∂E[xy] = 2 A1 r.
 __kernel void ssim_map(const int width, const int height, const float c1, const float c2, const float gscale,
                        __global const float* mom,   // [5, C, H, W] window moments μx, μy, E[x²], E[y²], E[xy]
                        __global const float* mask,  // [H, W]
@@ -98,12 +99,15 @@ __kernel void ssim_map(const int width, const int height, const float c1, const 
   const float16 m = load_padded(mask + (size_t)y * width, x0, width);
   const float16 a1 = mad(2.0f * mx, my, (float16)(c1)), a2 = 2.0f * (exy - mx * my) + c2;
   const float16 b1 = mad(mx, mx, mad(my, my, (float16)(c1))), b2 = (exx - mx * mx) + (eyy - my * my) + c2;
-  const float16 s = a1 * a2 / (b1 * b2);
+  const float16 r = 1.0f / (b1 * b2);
+  const float16 s = a1 * a2 * r;
   store_lanes(m * s, val + row, x0, width);
-  const float16 gs = gscale * m * s;
-  store_lanes(gs * (2.0f * my / a1 - 2.0f * mx / b1 + 2.0f * mx / b2 - 2.0f * my / a2), coef + row, x0, width);
-  store_lanes(-gs / b2, coef + cp + row, x0, width);
-  store_lanes(2.0f * gs / a2, coef + 2 * cp + row, x0, width);
+  // s/A1 and s/A2 are written as A2 r and A1 r: A2 = 2σxy + C2 crosses zero where the images
+  // anti-correlate, and s (2μy/A2) would then be 0·∞ = NaN although its limit 2μy A1 r is finite.
+  const float16 g = gscale * m;
+  store_lanes(g * (2.0f * my * r * (a2 - a1) + 2.0f * mx * s * (1.0f / b2 - 1.0f / b1)), coef + row, x0, width);
+  store_lanes(-g * s / b2, coef + cp + row, x0, width);
+  store_lanes(2.0f * g * a1 * r, coef + 2 * cp + row, x0, width);
 }
 
 // global (ceil(W/16), H, C): grad += weight · (G∗a + 2x G∗b + y G∗c).

@@ -81,9 +81,11 @@ LossGrad ssim_loss(const std::vector<double>& pred, const std::vector<double>& g
       acc += mask[p] * s;
       // s as a function of the raw moments (mx, Exx, Exy); see docs/losses.md for the derivation.
       const double g = -mask[p] / (channels * msum);
-      a[p] = g * s * (2 * my[p] / A1 - 2 * mx[p] / B1 + 2 * mx[p] / B2 - 2 * my[p] / A2);
+      // s/A1 = A2 r and s/A2 = A1 r (r = 1/(B1 B2)): finite where A2 = 0 (anti-correlated windows).
+      const double r = 1.0 / (B1 * B2);
+      a[p] = g * (2 * my[p] * r * (A2 - A1) + 2 * mx[p] * s * (1 / B2 - 1 / B1));
       b[p] = g * (-s / B2);
-      cc[p] = g * (2 * s / A2);
+      cc[p] = g * (2 * A1 * r);
     }
     const auto ga = window_sum(a, height, width, win), gb = window_sum(b, height, width, win),
                gc = window_sum(cc, height, width, win);
