@@ -171,3 +171,28 @@ std::string describe_devices(const std::vector<DeviceHandle>& devices) {
 }
 
 }  // namespace handsplat::ocl
+
+namespace handsplat::ocl {
+
+std::vector<DeviceHandle> split_device(const DeviceHandle& parent, int parts) {
+  std::vector<DeviceHandle> out;
+  if (parts < 2 || parent.info.max_sub_devices < static_cast<cl_uint>(parts) ||
+      parent.info.compute_units < static_cast<cl_uint>(parts))
+    return out;
+  const cl_device_partition_property props[] = {
+      CL_DEVICE_PARTITION_EQUALLY, static_cast<cl_device_partition_property>(parent.info.compute_units / parts), 0};
+  std::vector<cl::Device> subs;
+  try {
+    cl::Device device = parent.device;
+    device.createSubDevices(props, &subs);
+  } catch (const cl::Error&) {
+    return out;  // the driver cannot partition this device: the caller shares it instead
+  }
+  for (size_t i = 0; i < subs.size() && static_cast<int>(i) < parts; ++i) {
+    DeviceInfo info = query(parent.platform, subs[i], parent.info.platform_index, parent.info.device_index);
+    out.push_back({parent.platform, subs[i], std::move(info)});
+  }
+  return out;
+}
+
+}  // namespace handsplat::ocl

@@ -172,7 +172,7 @@ void Agent::back_mlp(ocl::Queue& q, std::vector<Dense>& layers, std::vector<Agen
   }
 }
 
-void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g) {
+void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g, const ocl::DeviceBuffer<float>* v_lbs) {
   if (Ad_.empty()) throw std::logic_error("Agent::backward before forward");
   const ocl::DeviceBuffer<float>& w = def_layers_.empty() ? weights0_ : lbs_;
   PoseGradBuffers pg;
@@ -182,6 +182,11 @@ void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g)
   heads_.sigmoid_backward(q, app_y_.back(), n_, 3, v.colors, v_raw_);
   back_mlp(q, app_layers_, appearance, app_z_, app_y_, v_raw_, g.appearance, v_feats_);
   if (!def_layers_.empty()) {
+    if (v_lbs) {
+      if (v_lbs->size() != n_ * K_)
+        throw std::invalid_argument(fmt::format("Agent::backward: v_lbs has {} floats, expected n*K = {}", v_lbs->size(), n_ * K_));
+      axpy(q, n_ * K_, *v_lbs, pg.w);
+    }
     heads_.softmax_backward(q, def_y_.back(), prior_, n_, K_, config_.lbs_temperature, pg.w, v_raw_);
     back_mlp(q, def_layers_, deformation, def_z_, def_y_, v_raw_, g.deformation, v_feats2_);
     axpy(q, padded_count(n_) * 3 * config_.channels, v_feats2_, v_feats_);

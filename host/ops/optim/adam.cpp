@@ -84,6 +84,15 @@ void Adam::reset(ocl::Queue& q) {
   steps_ = 0;
 }
 
+void Adam::restore(ocl::Queue& q, const std::vector<float>& m, const std::vector<float>& v, int steps) {
+  if (m.size() != total_ || v.size() != total_ || steps < 0)
+    throw std::invalid_argument(fmt::format("Adam::restore: moments of {} and {} floats and step {}, expected {} floats and step >= 0",
+                                            m.size(), v.size(), steps, total_));
+  m_.write(q, m);
+  v_.write(q, v);
+  steps_ = steps;
+}
+
 void Adam::step(ocl::Queue& q, ocl::DeviceBuffer<float>& params, const ocl::DeviceBuffer<float>& grads, int iteration,
                 const LossReport* report) {
   if (params.size() != total_ || grads.size() != total_)

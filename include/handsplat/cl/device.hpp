@@ -51,6 +51,10 @@ std::vector<DeviceHandle> list_devices();
 // devices that exist when the spec matches none.
 DeviceHandle select_device(const std::string& spec = {});
 
+// `parts` sub-devices of equal compute units by device fission (CL_DEVICE_PARTITION_EQUALLY), with
+// their own DeviceInfo; empty when the device cannot be split that way (the caller shares it instead).
+std::vector<DeviceHandle> split_device(const DeviceHandle& parent, int parts);
+
 // Human-readable table of devices and the capabilities the engine cares about.
 std::string describe_devices(const std::vector<DeviceHandle>& devices);
 

@@ -56,8 +56,14 @@ class Agent {
 
   // Poses with transforms [K, 12] (hands: HandOutput::transforms; objects: ref::rigid_transform(Φ, Γ, s)).
   void forward(ocl::Queue& q, const std::vector<double>& transforms, DeviceGaussians& out);
-  // Needs the last forward. Blocks (reads the joint gradients).
-  void backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& grads);
+  // Needs the last forward. Blocks (reads the joint gradients). v_lbs, when given, is dL/d(the LBS
+  // weights of the last forward) [n, K] (e.g. from ops::LbsLoss), added to the rasterizer's path.
+  void backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& grads,
+                const ocl::DeviceBuffer<float>* v_lbs = nullptr);
+
+  // The skinning weights of the last forward [n, K]: decoded when learn_lbs, else the initial ones.
+  const ocl::DeviceBuffer<float>& lbs_weights() const { return def_layers_.empty() ? weights0_ : lbs_; }
+  bool decodes_lbs() const { return !def_layers_.empty(); }
 
  private:
   void run_mlp(ocl::Queue& q, std::vector<Dense>& layers, std::vector<AgentLayer>& params,

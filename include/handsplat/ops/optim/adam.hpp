@@ -58,6 +58,9 @@ class Adam {
             const LossReport* report = nullptr);
 
   void reset(ocl::Queue& q);  // zero moments and step count
+  // Puts back moments and step count saved from first_moment(), second_moment() and steps() (a
+  // checkpoint); throws std::invalid_argument when a size differs from the total.
+  void restore(ocl::Queue& q, const std::vector<float>& m, const std::vector<float>& v, int steps);
   const ocl::DeviceBuffer<float>& first_moment() const { return m_; }
   const ocl::DeviceBuffer<float>& second_moment() const { return v_; }
 
