@@ -1,0 +1,301 @@
+// TrainConfig <-> JSON through one list of fields (visit_fields), so the writer, the reader and the
+// unknown-key check can never disagree about a name. Partners: include/handsplat/train/config.hpp.
+#include "handsplat/train/config.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+namespace handsplat::train {
+
+namespace {
+
+template <class V>
+void visit_weights(V& v, const std::string& prefix, LossWeights& w, bool stage1) {
+  v(prefix + "ssim", w.ssim);
+  v(prefix + "vgg", w.vgg);
+  if (stage1) v(prefix + "lbs", w.lbs);
+  v(prefix + "mask_in", w.mask_in);
+  v(prefix + "mask_background", w.mask_background);
+  if (stage1) {
+    v(prefix + "color", w.color);
+    v(prefix + "scale", w.scale);
+  }
+}
+
+template <class V>
+void visit_fields(V& v, TrainConfig& c) {
+  v("profile", c.profile);
+  v("seed", c.seed);
+  v("frames.first", c.first_frame);
+  v("frames.count", c.frame_count);
+  v("frames.stride", c.frame_stride);
+  v("frames.downscale", c.downscale);
+  v("agents.hand_gaussians", c.agents.hand_gaussians);
+  v("agents.object_gaussians", c.agents.object_gaussians);
+  v("agents.init_scale_factor", c.agents.init_scale_factor);
+  v("agents.triplane_resolution", c.agents.triplane_resolution);
+  v("agents.triplane_channels", c.agents.triplane_channels);
+  v("agents.appearance", c.agents.appearance);
+  v("agents.deformation", c.agents.deformation);
+  v("agents.geometry", c.agents.geometry);
+  v("agents.learn_geometry", c.agents.learn_geometry);
+  v("agents.learn_lbs", c.agents.learn_lbs);
+  v("agents.lbs_temperature", c.agents.lbs_temperature);
+  v("agents.opacity", c.agents.opacity);
+  v("single.iterations", c.single.iterations);
+  v("single.lr_means_init", c.single.lr_means_init);
+  v("single.lr_means_final", c.single.lr_means_final);
+  v("single.lr_network", c.single.lr_network);
+  v("single.lr_frame", c.single.lr_frame);
+  v("single.learn_frame_params", c.single.learn_frame_params);
+  visit_weights(v, "single.weights.", c.single.weights, true);
+  v("joint.iterations", c.joint.iterations);
+  v("joint.batch_frames", c.joint.batch_frames);
+  v("joint.lr_transl", c.joint.lr_transl);
+  v("joint.learn_global_orient", c.joint.learn_global_orient);
+  v("joint.lr_global_orient", c.joint.lr_global_orient);
+  v("joint.contact", c.joint.contact);
+  v("joint.contact_weight", c.joint.contact_weight);
+  visit_weights(v, "joint.weights.", c.joint.weights, false);
+  v("raster.tile_height", c.tile_height);
+  v("raster.deterministic", c.deterministic);
+  v("schedule.parallel", c.parallel);
+  v("schedule.fission", c.fission);
+  v("schedule.log_every", c.log_every);
+  v("schedule.checkpoint_every", c.checkpoint_every);
+  v("output.renders", c.output.renders);
+  v("output.video", c.output.video);
+  v("output.exr", c.output.exr);
+  v("output.meshes", c.output.meshes);
+  v("output.side_view_degrees", c.output.side_view_degrees);
+  v("output.fps", c.output.fps);
+}
+
+nlohmann::json::json_pointer pointer_of(const std::string& dotted) {
+  std::string p;
+  size_t start = 0;
+  while (start <= dotted.size()) {
+    const size_t dot = dotted.find('.', start);
+    p += "/" + dotted.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    if (dot == std::string::npos) break;
+    start = dot + 1;
+  }
+  return nlohmann::json::json_pointer(p);
+}
+
+struct Writer {
+  nlohmann::json j = nlohmann::json::object();
+  template <class T>
+  void operator()(const std::string& path, const T& value) {
+    j[pointer_of(path)] = value;
+  }
+};
+
+const char* type_name(const nlohmann::json& v) { return v.type_name(); }
+
+struct Reader {
+  const nlohmann::json& j;
+  const std::string& source;
+  std::set<std::string> known;
+
+  template <class T>
+  void operator()(const std::string& path, T& value) {
+    known.insert(path);
+    const auto ptr = pointer_of(path);
+    if (!j.contains(ptr)) return;
+    const auto& v = j.at(ptr);
+    auto fail = [&](const char* expected) {
+      throw std::runtime_error(fmt::format("{}: field '{}' is {} ({}), expected {}", source, path, v.dump(),
+                                           type_name(v), expected));
+    };
+    if constexpr (std::is_same_v<T, bool>) {
+      if (!v.is_boolean()) fail("true or false");
+      value = v.get<bool>();
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      if (!v.is_string()) fail("a string");
+      value = v.get<std::string>();
+    } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+      if (!v.is_array()) fail("an array of integers");
+      value.clear();
+      for (const auto& e : v) {
+        if (!e.is_number_integer()) fail("an array of integers");
+        value.push_back(e.get<int>());
+      }
+    } else if constexpr (std::is_integral_v<T>) {
+      if (!v.is_number_integer()) fail("an integer");
+      if constexpr (std::is_unsigned_v<T>) {
+        if (v.get<int64_t>() < 0 && !v.is_number_unsigned()) fail("a non-negative integer");
+      }
+      value = v.get<T>();
+    } else {
+      if (!v.is_number()) fail("a number");
+      value = v.get<T>();
+    }
+  }
+
+  // Every leaf of j must be a known field (or lie under one, for arrays).
+  void check_unknown(const nlohmann::json& node, const std::string& prefix) const {
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
+      if (known.count(path)) continue;
+      bool is_parent = false;
+      for (const auto& k : known)
+        if (k.rfind(path + ".", 0) == 0) is_parent = true;
+      if (!is_parent || !it->is_object()) {
+        std::string near;
+        for (const auto& k : known)
+          if (k.rfind(prefix.empty() ? "" : prefix + ".", 0) == 0) near += (near.empty() ? "" : ", ") + k;
+        throw std::runtime_error(
+            fmt::format("{}: unknown field '{}' (fields here: {})", source, path, near.empty() ? "none" : near));
+      }
+      check_unknown(*it, path);
+    }
+  }
+};
+
+TrainConfig paper_profile() {
+  TrainConfig c;
+  c.profile = "paper";
+  return c;
+}
+
+// Sized so the bundled sample (48 frames, 256²) trains on 2 CPU cores in a few minutes and the joint
+// stage still moves the hands visibly: fewer, larger Gaussians, a coarse triplane, higher learning
+// rates to make up for ~70x fewer iterations, and a batch of frames in the cheap joint stage.
+TrainConfig fast_profile() {
+  TrainConfig c;
+  c.profile = "fast";
+  c.agents.hand_gaussians = 4096;
+  c.agents.object_gaussians = 4096;
+  c.agents.triplane_resolution = 64;
+  c.agents.triplane_channels = 16;
+  c.single.iterations = 600;
+  c.single.lr_means_init = 1.6e-4;
+  c.single.lr_means_final = 1.6e-5;
+  c.single.lr_network = 1e-3;
+  c.single.lr_frame = 1e-3;
+  c.joint.iterations = 60;
+  c.joint.batch_frames = -1;
+  c.joint.lr_transl = 1e-3;
+  c.log_every = 10;
+  c.checkpoint_every = 200;
+  return c;
+}
+
+}  // namespace
+
+std::vector<std::string> profile_names() { return {"paper", "fast"}; }
+
+TrainConfig profile_config(const std::string& name) {
+  if (name == "paper") return paper_profile();
+  if (name == "fast") return fast_profile();
+  throw std::invalid_argument(fmt::format("unknown profile '{}' (profiles: paper, fast)", name));
+}
+
+nlohmann::json to_json(const TrainConfig& config) {
+  Writer w;
+  TrainConfig copy = config;
+  visit_fields(w, copy);
+  return w.j;
+}
+
+TrainConfig config_from_json(const nlohmann::json& j, const std::string& source) {
+  if (!j.is_object()) throw std::runtime_error(fmt::format("{}: expected a JSON object, found {}", source, j.type_name()));
+  std::string base = "paper";
+  if (j.contains("profile")) {
+    if (!j["profile"].is_string())
+      throw std::runtime_error(fmt::format("{}: field 'profile' must be a string (profiles: paper, fast)", source));
+    base = j["profile"].get<std::string>();
+  }
+  TrainConfig c;
+  try {
+    c = profile_config(base);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(fmt::format("{}: field 'profile': {}", source, e.what()));
+  }
+  Reader r{j, source, {}};
+  visit_fields(r, c);
+  r.check_unknown(j, "");
+  validate(c, source);
+  return c;
+}
+
+TrainConfig load_config(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(fmt::format("{}: cannot open the configuration file", path.string()));
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(fmt::format("{}: not valid JSON: {}", path.string(), e.what()));
+  }
+  return config_from_json(j, path.string());
+}
+
+void validate(const TrainConfig& c, const std::string& source) {
+  std::vector<std::string> bad;
+  auto positive = [&](const char* name, double v) {
+    if (!(v > 0) || !std::isfinite(v)) bad.push_back(fmt::format("'{}' is {}, expected > 0", name, v));
+  };
+  auto non_negative = [&](const char* name, double v) {
+    if (!(v >= 0) || !std::isfinite(v)) bad.push_back(fmt::format("'{}' is {}, expected >= 0", name, v));
+  };
+  auto widths = [&](const char* name, const std::vector<int>& w) {
+    for (int x : w)
+      if (x < 1 || x > 4096) bad.push_back(fmt::format("'{}' has width {}, expected 1..4096", name, x));
+  };
+  positive("agents.hand_gaussians", c.agents.hand_gaussians);
+  positive("agents.object_gaussians", c.agents.object_gaussians);
+  if (c.agents.triplane_resolution < 2)
+    bad.push_back(fmt::format("'agents.triplane_resolution' is {}, expected >= 2", c.agents.triplane_resolution));
+  positive("agents.triplane_channels", c.agents.triplane_channels);
+  widths("agents.appearance", c.agents.appearance);
+  widths("agents.deformation", c.agents.deformation);
+  widths("agents.geometry", c.agents.geometry);
+  positive("agents.lbs_temperature", c.agents.lbs_temperature);
+  if (!(c.agents.opacity > 0 && c.agents.opacity <= 1))
+    bad.push_back(fmt::format("'agents.opacity' is {}, expected in (0, 1]", c.agents.opacity));
+  non_negative("single.iterations", c.single.iterations);
+  non_negative("joint.iterations", c.joint.iterations);
+  if (c.joint.batch_frames == 0 || c.joint.batch_frames < -1)
+    bad.push_back(fmt::format("'joint.batch_frames' is {}, expected -1 (every frame) or >= 1", c.joint.batch_frames));
+  positive("agents.init_scale_factor", c.agents.init_scale_factor);
+  for (auto [name, v] : {std::pair{"single.lr_means_init", c.single.lr_means_init},
+                         {"single.lr_means_final", c.single.lr_means_final},
+                         {"single.lr_network", c.single.lr_network},
+                         {"single.lr_frame", c.single.lr_frame},
+                         {"joint.lr_transl", c.joint.lr_transl},
+                         {"joint.lr_global_orient", c.joint.lr_global_orient}})
+    positive(name, v);
+  for (auto [prefix, w] : {std::pair{"single.weights", &c.single.weights}, {"joint.weights", &c.joint.weights}}) {
+    for (auto [name, v] : {std::pair{"ssim", w->ssim}, {"vgg", w->vgg}, {"lbs", w->lbs}, {"mask_in", w->mask_in},
+                           {"mask_background", w->mask_background}, {"color", w->color}, {"scale", w->scale}})
+      non_negative(fmt::format("{}.{}", prefix, name).c_str(), v);
+  }
+  non_negative("joint.contact_weight", c.joint.contact_weight);
+  if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre")
+    bad.push_back(fmt::format("'joint.contact' is \"{}\", expected \"translation\" or \"wrist_to_box_centre\"",
+                              c.joint.contact));
+  if (c.first_frame < 0) bad.push_back(fmt::format("'frames.first' is {}, expected >= 0", c.first_frame));
+  if (c.frame_count == 0 || c.frame_count < -1)
+    bad.push_back(fmt::format("'frames.count' is {}, expected -1 (all) or >= 1", c.frame_count));
+  positive("frames.stride", c.frame_stride);
+  positive("frames.downscale", c.downscale);
+  if (c.tile_height < 1 || c.tile_height > 64)
+    bad.push_back(fmt::format("'raster.tile_height' is {}, expected 1..64", c.tile_height));
+  positive("schedule.log_every", c.log_every);
+  positive("schedule.checkpoint_every", c.checkpoint_every);
+  positive("output.fps", c.output.fps);
+  if (!std::isfinite(c.output.side_view_degrees))
+    bad.push_back("'output.side_view_degrees' must be finite");
+  if (bad.empty()) return;
+  std::string msg = fmt::format("{}: invalid configuration:", source);
+  for (const auto& b : bad) msg += "\n  " + b;
+  throw std::runtime_error(msg);
+}
+
+}  // namespace handsplat::train

@@ -1,0 +1,355 @@
+// The joint stage. Γ enters a hand's posed centres as a pure shift (A_k = T(Γ) G_k [I, −J_k] and the
+// skinning weights sum to 1), so dL/dΓ_t is the sum of the rasterizer's centre gradients over that
+// hand's Gaussians: no decoder backward is needed unless Φ moves too. Partners: joint_stage.hpp.
+#include "handsplat/train/joint_stage.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <optional>
+
+#include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/ops/loss/contact_loss.hpp"
+#include "handsplat/ops/loss/lpips.hpp"
+#include "handsplat/ops/loss/mask_loss.hpp"
+#include "handsplat/ops/loss/ssim.hpp"
+#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/ref/optim/adam.hpp"
+#include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/scene.hpp"
+
+namespace handsplat::train {
+
+namespace {
+
+constexpr int kStageJoint = 2;
+constexpr int kPhi = models::kPhiOffset, kGamma = models::kGammaOffset;
+
+// One optimised 3-vector per frame of one hand (Γ or Φ), with its dense Adam state.
+struct FrameVectors {
+  AgentModel* hand = nullptr;
+  int column = 0;  // kGamma or kPhi
+  std::string name;
+  ref::AdamStateD adam;
+  std::vector<double> grad;
+
+  std::vector<double> values() const {
+    std::vector<double> v;
+    for (int t = 0; t < hand->track.frames; ++t)
+      for (int c = 0; c < 3; ++c) v.push_back(hand->track.row(t)[column + c]);
+    return v;
+  }
+  void set(const std::vector<double>& v) {
+    for (int t = 0; t < hand->track.frames; ++t)
+      for (int c = 0; c < 3; ++c) hand->track.row(t)[column + c] = v[static_cast<size_t>(t) * 3 + c];
+  }
+};
+
+Eigen::Vector3d track_vec(const AgentModel& a, int t, int column) {
+  const double* r = a.track.row(t);
+  return {r[column], r[column + 1], r[column + 2]};
+}
+
+class JointJob {
+ public:
+  JointJob(ocl::Context& ctx, ocl::Queue& q, const std::vector<AgentModel*>& agents, const RunShared& shared)
+      : ctx_(ctx), q_(q), agents_(agents), shared_(shared), cfg_(*shared.config), scene_(ctx, raster_options()),
+        ssim_(ctx), mask_(ctx, mask_options()) {
+    if (shared.lpips && cfg_.joint.weights.vgg > 0) lpips_.emplace(ctx, q, *shared.lpips);
+    for (size_t i = 0; i < agents.size(); ++i) {
+      if (agents[i]->is_hand()) {
+        hands_.push_back(i);
+        vectors_.push_back({agents[i], kGamma, agents[i]->name() + "/transl", {}, {}});
+        if (cfg_.joint.learn_global_orient) vectors_.push_back({agents[i], kPhi, agents[i]->name() + "/global_orient", {}, {}});
+      } else {
+        object_ = static_cast<int>(i);
+      }
+    }
+    const size_t T3 = static_cast<size_t>(shared.sequence->num_frames()) * 3;
+    for (auto& v : vectors_) {
+      v.adam.m.assign(T3, 0.0);
+      v.adam.v.assign(T3, 0.0);
+    }
+    build_pose_cache();
+    if (object_ >= 0) {
+      ops::DeviceGaussians g;
+      std::vector<double> identity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+      agents[object_]->net.forward(q, identity, g);
+      object_canonical_ = g.means.read(q);
+    }
+  }
+
+  StageResult run(const std::filesystem::path& checkpoint, bool resume) {
+    StageResult result;
+    result.series = "joint";
+    result.iterations = cfg_.joint.iterations;
+    int it = 0;
+    if (resume && std::filesystem::exists(checkpoint)) {
+      bool done = false;
+      it = load(checkpoint, done);
+      shared_.progress->message(fmt::format("[joint] resumed from {} at iteration {}{}", checkpoint.string(), it,
+                                            done ? " (stage already complete)" : ""));
+      if (done) return result;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    int ran = 0;
+    for (; it < cfg_.joint.iterations; ++it) {
+      if ((shared_.stop && shared_.stop->load()) || (shared_.stop_after >= 0 && ran >= shared_.stop_after)) {
+        save(checkpoint, it, false);
+        throw Interrupted(fmt::format("joint stage stopped at iteration {}; checkpoint {}", it, checkpoint.string()));
+      }
+      const auto report = step(it);
+      ++ran;
+      if (ran == 1) result.first_total = report.total();
+      result.last_total = report.total();
+      const int done_its = it + 1;
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (done_its % cfg_.log_every == 0 || done_its == cfg_.joint.iterations || ran == 1) {
+        CurveRow row{"joint", done_its, shared_.seconds(), {{"total", report.total()}}};
+        for (const auto& t : report.terms) row.terms.emplace_back(t.name, t.value);
+        if (shared_.curves) shared_.curves->add(row);
+        shared_.progress->iteration("joint", done_its, cfg_.joint.iterations, report, secs * done_its / ran);
+        if (q_.profiler()) q_.profiler()->collect();
+      }
+      if (done_its % cfg_.checkpoint_every == 0 && done_its < cfg_.joint.iterations) save(checkpoint, done_its, false);
+    }
+    save(checkpoint, cfg_.joint.iterations, true);
+    result.iterations_run = ran;
+    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return result;
+  }
+
+ private:
+  ops::RasterOptions raster_options() const {
+    ops::RasterOptions o;
+    o.tile_height = cfg_.tile_height;
+    o.deterministic = cfg_.deterministic;
+    return o;
+  }
+  ops::MaskLossOptions mask_options() const {
+    ops::MaskLossOptions o;
+    o.in_mask_weight = static_cast<float>(cfg_.joint.weights.mask_in);
+    o.background_weight = static_cast<float>(cfg_.joint.weights.mask_background);
+    return o;
+  }
+
+  ops::LossReport step(int it) {
+    const auto& seq = *shared_.sequence;
+    const auto& w = cfg_.joint.weights;
+    const int H = seq.intrinsics.height, W = seq.intrinsics.width, T = seq.num_frames();
+    for (auto& v : vectors_) v.grad.assign(static_cast<size_t>(T) * 3, 0.0);
+    double ssim = 0, vgg = 0, mask = 0;
+    const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
+    for (int slot = 0; slot < B; ++slot) {
+      // Every frame once in order (full batch), or B sampled frames.
+      const int t = cfg_.joint.batch_frames < 0 ? slot : sample_frame(cfg_.seed, kStageJoint, 0, it, slot, T);
+      shared_.targets->upload(ctx_, q_, t, std::nullopt, targets_);
+      std::vector<models::HandJacobians> jacs;
+      if (!cache_.empty()) {
+        set_cached_pose(t);
+        scene_.render(q_, seq.intrinsics.camera(), frame_);
+      } else {
+        scene_.forward(q_, agents_, t, seq.intrinsics.camera(), frame_, cfg_.joint.learn_global_orient ? &jacs : nullptr);
+      }
+      v_color_.resize(ctx_, static_cast<size_t>(3) * H * W);
+      v_color_.fill(q_, 0.f);
+      ssim += ssim_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, 3, H, W, static_cast<float>(w.ssim), v_color_);
+      if (lpips_) {
+        vgg += lpips_->forward(q_, frame_.color, targets_.gt, H, W);
+        lpips_->backward(q_, static_cast<float>(w.vgg), v_color_, true);
+      }
+      mask += mask_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, targets_.union_mask, 3, H, W, v_color_).total;
+      scene_.backward(q_, frame_, v_color_);
+      if (cfg_.joint.learn_global_orient) {
+        for (size_t h : hands_) {
+          scene_.split_grads(q_, h, part_grads_);
+          agents_[h]->net.backward(q_, part_grads_, agents_[h]->grads);
+          const auto g = agents_[h]->frame_gradient(t, agents_[h]->grads.transforms, &jacs[h]);
+          for (auto& v : vectors_)
+            if (v.hand == agents_[h])
+              for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(t) * 3 + c] += g[v.column + c];
+        }
+      } else {
+        // Γ shifts every posed centre of its hand: the gradient is the sum of the centre gradients.
+        const std::vector<float> gm = scene_.grads().means.read(q_);
+        for (auto& v : vectors_) {
+          const size_t i = index_of(v.hand);
+          Eigen::Vector3d s = Eigen::Vector3d::Zero();
+          for (size_t g = scene_.offsets()[i]; g < scene_.offsets()[i + 1]; ++g)
+            for (int c = 0; c < 3; ++c) s[c] += gm[g * 3 + c];
+          for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(t) * 3 + c] += s[c];
+        }
+      }
+    }
+    ops::LossReport report;
+    report.iteration = it;
+    report.add("ssim", ssim / B, w.ssim);
+    if (lpips_) report.add("vgg", vgg / B, w.vgg);
+    report.add("mask", mask / B, 1.0);
+    if (object_ >= 0 && cfg_.joint.contact_weight > 0) report.add("contact", contact(), 1.0);
+    report.check_finite();
+    for (auto& v : vectors_)
+      for (size_t i = 0; i < v.grad.size(); ++i)
+        if (!std::isfinite(v.grad[i]))
+          throw std::runtime_error(fmt::format("joint: gradient of {} (frame {}) is not finite at iteration {}", v.name,
+                                               i / 3, it));
+    for (auto& v : vectors_) {
+      std::vector<double> values = v.values();
+      ref::adam_step(values, v.grad, v.adam, v.column == kGamma ? cfg_.joint.lr_transl : cfg_.joint.lr_global_orient);
+      v.set(values);
+    }
+    return report;
+  }
+
+  // With only Γ moving, a frame's posed Gaussians change by a shift of each hand's rows: pose every frame
+  // once (the decoders are frozen) and shift the cached centres, instead of re-running the decoders for
+  // every render. Skipped when Φ moves too, or when the cache would pass kMaxCacheBytes.
+  static constexpr size_t kMaxCacheBytes = size_t(1) << 30;
+  void build_pose_cache() {
+    if (cfg_.joint.learn_global_orient) return;
+    size_t n = 0;
+    for (auto* a : agents_) n += a->size();
+    const size_t T = static_cast<size_t>(shared_.sequence->num_frames());
+    if (T * n * 14 * sizeof(float) > kMaxCacheBytes) return;
+    for (size_t t = 0; t < T; ++t) {
+      scene_.pose(q_, agents_, static_cast<int>(t));
+      cache_.push_back(scene_.combined().download(q_));
+      std::vector<Eigen::Vector3d> ref;
+      for (auto* a : agents_) ref.push_back(a->is_hand() ? track_vec(*a, static_cast<int>(t), kGamma) : Eigen::Vector3d::Zero());
+      cache_gamma_.push_back(ref);
+    }
+  }
+  void set_cached_pose(int t) {
+    raster::Gaussians g = cache_[t];
+    const auto& off = scene_.offsets();
+    for (size_t i = 0; i < agents_.size(); ++i) {
+      if (!agents_[i]->is_hand()) continue;
+      const Eigen::Vector3d d = track_vec(*agents_[i], t, kGamma) - cache_gamma_[t][i];
+      for (size_t r = off[i]; r < off[i + 1]; ++r)
+        for (int c = 0; c < 3; ++c) g.means[r * 3 + c] += static_cast<float>(d[c]);
+    }
+    scene_.set_combined(q_, g);
+  }
+
+  // L_contact over every frame (weighted value, λ8 included); its gradient goes into the Γ vectors.
+  double contact() {
+    const auto& seq = *shared_.sequence;
+    const int T = seq.num_frames();
+    const AgentModel& obj = *agents_[object_];
+    ops::ContactInput in;
+    ops::ContactOptions opt;
+    opt.weight = cfg_.joint.contact_weight;
+    AgentModel* side[2] = {find(io::Agent::kLeft), find(io::Agent::kRight)};
+    const bool box = cfg_.joint.contact == "wrist_to_box_centre";
+    opt.variant = box ? ops::ContactVariant::kWristToBoxCentre : ops::ContactVariant::kTranslation;
+    for (int t = 0; t < T; ++t) {
+      const Eigen::Vector3d ot = track_vec(obj, t, 3);
+      if (!box) {
+        in.object_transl.push_back(ot);
+        // An absent hand sits on the object: zero distance, zero gradient.
+        in.left_transl.push_back(side[0] ? track_vec(*side[0], t, kGamma) : ot);
+        in.right_transl.push_back(side[1] ? track_vec(*side[1], t, kGamma) : ot);
+        continue;
+      }
+      const auto A = obj.transforms(t);
+      std::vector<float> pts(object_canonical_.size());
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e30), hi = -lo;
+      for (size_t g = 0; g * 3 < pts.size(); ++g) {
+        for (int r = 0; r < 3; ++r) {
+          double x = A[4 * r + 3];
+          for (int c = 0; c < 3; ++c) x += A[4 * r + c] * object_canonical_[g * 3 + c];
+          pts[g * 3 + r] = static_cast<float>(x);
+          lo[r] = std::min(lo[r], static_cast<double>(pts[g * 3 + r]));
+          hi[r] = std::max(hi[r], static_cast<double>(pts[g * 3 + r]));
+        }
+      }
+      const Eigen::Vector3d centre = 0.5 * (lo + hi);
+      in.object_points.push_back(std::move(pts));
+      for (int s = 0; s < 2; ++s) {
+        Eigen::Vector3d wrist = centre;
+        if (side[s]) {
+          const auto p = models::HandParams::from_vector(
+              Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(side[s]->track.row(t)));
+          wrist = side[s]->spec().hand->forward(p).joints21.row(0).transpose();
+        }
+        (s == 0 ? in.left_wrist : in.right_wrist).push_back(wrist);
+      }
+    }
+    const auto r = ops::contact_loss(in, opt);
+    for (auto& v : vectors_) {
+      if (v.column != kGamma) continue;  // the wrist does not move with Φ (it rotates about J_0)
+      const bool left = v.hand == side[0];
+      const auto& g = box ? (left ? r.left_wrist : r.right_wrist) : (left ? r.left_transl : r.right_transl);
+      for (int t = 0; t < T; ++t)
+        for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(t) * 3 + c] += g[t][c];
+    }
+    return r.value;
+  }
+
+  AgentModel* find(io::Agent which) const {
+    for (auto* a : agents_)
+      if (a->spec().which == which) return a;
+    return nullptr;
+  }
+  size_t index_of(const AgentModel* a) const {
+    for (size_t i = 0; i < agents_.size(); ++i)
+      if (agents_[i] == a) return i;
+    throw std::logic_error("joint stage: unknown agent");
+  }
+
+  void save(const std::filesystem::path& path, int next_iteration, bool done) {
+    io::TensorArchive a;
+    for (auto* agent : agents_) a.put(agent->name() + "/track", agent->track.values);
+    for (auto& v : vectors_) {
+      a.put("adam/" + v.name + "/m", v.adam.m);
+      a.put("adam/" + v.name + "/v", v.adam.v);
+      a.put("adam/" + v.name + "/steps", std::vector<int64_t>{v.adam.step});
+    }
+    a.set_meta({{"stage", "joint"}, {"agent", "all"}, {"iteration", next_iteration}, {"done", done},
+                {"config", resume_key(cfg_)}});
+    io::write_tensor_archive(path, a);
+  }
+
+  int load(const std::filesystem::path& path, bool& done) {
+    const auto a = io::read_tensor_archive(path);
+    check_resume_key(a, path, resume_key(cfg_), "joint", "all");
+    for (auto* agent : agents_) agent->track.values = a.doubles(agent->name() + "/track", agent->track.values.size());
+    for (auto& v : vectors_) {
+      v.adam.m = a.doubles("adam/" + v.name + "/m", v.adam.m.size());
+      v.adam.v = a.doubles("adam/" + v.name + "/v", v.adam.v.size());
+      v.adam.step = static_cast<int>(a.ints("adam/" + v.name + "/steps", 1)[0]);
+    }
+    done = a.meta().value("done", false);
+    return a.meta().value("iteration", 0);
+  }
+
+  ocl::Context& ctx_;
+  ocl::Queue& q_;
+  std::vector<AgentModel*> agents_;
+  const RunShared& shared_;
+  const TrainConfig& cfg_;
+  SceneRenderer scene_;
+  ops::SsimLoss ssim_;
+  ops::MaskLoss mask_;
+  std::optional<ops::Lpips> lpips_;
+  std::vector<size_t> hands_;
+  int object_ = -1;
+  std::vector<float> object_canonical_;
+  std::vector<FrameVectors> vectors_;
+  std::vector<raster::Gaussians> cache_;
+  std::vector<std::vector<Eigen::Vector3d>> cache_gamma_;
+  DeviceTargets targets_;
+  ops::RasterFrame frame_;
+  ops::DeviceGaussianGrads part_grads_;
+  ocl::DeviceBuffer<float> v_color_;
+};
+
+}  // namespace
+
+StageResult run_joint_stage(ocl::Context& ctx, ocl::Queue& q, const std::vector<AgentModel*>& agents,
+                            const RunShared& shared, const std::filesystem::path& checkpoint, bool resume) {
+  JointJob job(ctx, q, agents, shared);
+  return job.run(checkpoint, resume);
+}
+
+}  // namespace handsplat::train

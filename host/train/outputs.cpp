@@ -1,0 +1,254 @@
+// The reconstruction's files. Renders reuse SceneRenderer, so what is written is exactly what the joint
+// stage optimised. Partners: include/handsplat/train/outputs.hpp.
+#include "handsplat/train/outputs.hpp"
+
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "handsplat/io/atomic_file.hpp"
+#include "handsplat/io/exr_image.hpp"
+#include "handsplat/io/gaussian_ply.hpp"
+#include "handsplat/io/mesh_io.hpp"
+#include "handsplat/io/png_image.hpp"
+#include "handsplat/io/video.hpp"
+#include "handsplat/train/scene.hpp"
+#include "handsplat/train/targets.hpp"
+
+namespace handsplat::train {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr float kShC0 = 0.28209479177387814f;
+
+ops::RasterOptions raster_options(const TrainConfig& c) {
+  ops::RasterOptions o;
+  o.tile_height = c.tile_height;
+  o.deterministic = c.deterministic;
+  return o;
+}
+
+std::vector<float> interleave(const std::vector<float>& planar, int channels, size_t pixels) {
+  std::vector<float> out(planar.size());
+  for (size_t p = 0; p < pixels; ++p)
+    for (int c = 0; c < channels; ++c) out[p * channels + c] = planar[c * pixels + p];
+  return out;
+}
+
+cv::Mat to_rgb8(const std::vector<float>& planar, int w, int h) {
+  cv::Mat m(h, w, CV_8UC3);
+  const size_t P = static_cast<size_t>(w) * h;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const float v = planar[c * P + static_cast<size_t>(y) * w + x];
+        m.at<cv::Vec3b>(y, x)[c] = static_cast<uint8_t>(std::lround(std::clamp(std::isfinite(v) ? v : 0.f, 0.f, 1.f) * 255.f));
+      }
+  return m;
+}
+
+nlohmann::json vec(const double* v, int n) { return std::vector<double>(v, v + n); }
+
+}  // namespace
+
+void write_canonical_ply(const fs::path& path, const raster::Gaussians& canonical) {
+  raster::Gaussians g = canonical;
+  g.color_mode = raster::ColorMode::sh(0);
+  for (auto& c : g.colors) c = (c - 0.5f) / kShC0;
+  for (auto& o : g.opacities) o = std::clamp(o, 1e-4f, 1.f - 1e-4f);
+  for (auto& s : g.scales) s = std::max(s, 1e-8f);
+  io::write_gaussian_ply(path, io::deactivate(g));
+}
+
+PredictionTracks tracks_of(const io::Sequence& sequence, const std::vector<AgentModel*>& agents,
+                           const std::vector<float>& object_points) {
+  PredictionTracks p;
+  for (auto* a : agents) {
+    switch (a->spec().which) {
+      case io::Agent::kRight: p.right = to_hand_track(a->track, *sequence.initial.right); break;
+      case io::Agent::kLeft: p.left = to_hand_track(a->track, *sequence.initial.left); break;
+      case io::Agent::kObject: p.object = to_object_track(a->track, *sequence.initial.object); break;
+    }
+  }
+  p.object_points = object_points;
+  return p;
+}
+
+void write_prediction_folder(const fs::path& dir, const io::Sequence& sequence, const PredictionTracks& tracks) {
+  if (!tracks.object) throw std::runtime_error("write_prediction_folder: the prediction format needs an object");
+  fs::create_directories(dir);
+  eval::Prediction p;
+  p.dir = dir;
+  p.hand_model = sequence.hand_model;
+  for (const auto& f : sequence.frames) p.frames.push_back(f.source_index);
+  p.frames_listed = true;
+  const size_t T = sequence.frames.size();
+  if (tracks.right) p.right = eval::PredictedHand{*tracks.right, std::vector<bool>(T, true)};
+  if (tracks.left) p.left = eval::PredictedHand{*tracks.left, std::vector<bool>(T, true)};
+  p.object = *tracks.object;
+  p.object_file = "object.ply";
+  // The points as tiny grey Gaussians: only x, y, z matter to the evaluation.
+  raster::Gaussians g;
+  g.color_mode = raster::ColorMode::sh(0);
+  g.resize(tracks.object_points.size() / 3);
+  g.means = tracks.object_points;
+  for (size_t i = 0; i < g.size(); ++i) {
+    g.quats[i * 4] = 1.f;
+    for (int c = 0; c < 3; ++c) g.scales[i * 3 + c] = 1e-3f;
+    g.opacities[i] = 0.5f;
+  }
+  io::write_gaussian_ply(dir / p.object_file, io::deactivate(g));
+  eval::write_prediction_json(dir, p);
+}
+
+raster::Camera side_camera(const raster::Camera& input, const Eigen::Vector3d& centre, double degrees) {
+  raster::Camera cam = input;
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+  M.topLeftCorner<3, 3>() = R;
+  M.topRightCorner<3, 1>() = centre - R * centre;
+  cam.world_to_camera = M * input.world_to_camera;
+  return cam;
+}
+
+namespace {
+
+// The object's mean position when there is one (the side view is about hands touching it), else the
+// hands' mean translation.
+Eigen::Vector3d scene_centre(const io::Sequence& seq, const std::vector<AgentModel*>& agents) {
+  Eigen::Vector3d hands = Eigen::Vector3d::Zero(), object = Eigen::Vector3d::Zero();
+  int nh = 0, no = 0;
+  for (auto* a : agents) {
+    const int col = a->is_hand() ? models::kGammaOffset : 3;
+    for (int t = 0; t < seq.num_frames(); ++t) {
+      const Eigen::Vector3d x(a->track.row(t)[col], a->track.row(t)[col + 1], a->track.row(t)[col + 2]);
+      if (a->is_hand()) {
+        hands += x;
+        ++nh;
+      } else {
+        object += x;
+        ++no;
+      }
+    }
+  }
+  if (no) return object / no;
+  return nh ? Eigen::Vector3d(hands / nh) : Eigen::Vector3d(0, 0, 0.5);
+}
+
+}  // namespace
+
+double masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& seq,
+                               const std::vector<AgentModel*>& agents, const TrainConfig& config) {
+  SceneRenderer scene(ctx, raster_options(config));
+  TargetImages targets(seq);
+  ops::RasterFrame frame;
+  double sum = 0;
+  int n = 0;
+  std::vector<float> gt, mask, u;
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    scene.forward(q, agents, t, seq.intrinsics.camera(), frame);
+    targets.host_planes(t, std::nullopt, gt, mask, u);
+    if (const auto p = masked_psnr(frame.color.read(q), gt, u); p && std::isfinite(*p)) {
+      sum += *p;
+      ++n;
+    }
+  }
+  return n ? sum / n : 0.0;
+}
+
+double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out, const io::Sequence& seq,
+                           const std::vector<AgentModel*>& agents, const TrainConfig& config,
+                           std::vector<std::string>& warnings) {
+  const auto& oc = config.output;
+  SceneRenderer scene(ctx, raster_options(config));
+  TargetImages targets(seq);
+  const raster::Camera cam = seq.intrinsics.camera();
+  const raster::Camera side = side_camera(cam, scene_centre(seq, agents), oc.side_view_degrees);
+  const int W = cam.width, H = cam.height;
+  const size_t P = static_cast<size_t>(W) * H;
+  if (oc.renders) {
+    fs::create_directories(out / "renders" / "input");
+    fs::create_directories(out / "renders" / "side");
+  }
+  if (oc.exr) fs::create_directories(out / "exr");
+  if (oc.meshes) fs::create_directories(out / "meshes");
+  std::vector<cv::Mat> input_frames, side_frames;
+  ops::RasterFrame frame;
+  double psnr_sum = 0;
+  int psnr_n = 0;
+  std::vector<float> gt, mask, u;
+  nlohmann::json params = nlohmann::json::array();
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    const std::string stem = fmt::format("{:06d}", seq.frames[t].source_index);
+    scene.forward(q, agents, t, cam, frame);
+    const auto img = ops::Rasterizer::download(q, frame);
+    targets.host_planes(t, std::nullopt, gt, mask, u);
+    if (const auto p = masked_psnr(img.color, gt, u); p && std::isfinite(*p)) {
+      psnr_sum += *p;
+      ++psnr_n;
+    }
+    if (oc.renders || oc.video) {
+      const auto rgb = interleave(img.color, 3, P);
+      if (oc.renders) io::write_png(out / "renders" / "input" / (stem + ".png"), W, H, 3, rgb.data());
+      if (oc.video) input_frames.push_back(to_rgb8(img.color, W, H));
+    }
+    if (oc.exr) {
+      const size_t Pp = P;
+      io::write_exr(out / "exr" / (stem + ".exr"), W, H,
+                    {{"R", img.color.data()}, {"G", img.color.data() + Pp}, {"B", img.color.data() + 2 * Pp},
+                     {"A", img.alpha.data()}, {"Z", img.depth.data()}});
+    }
+    if (oc.renders || oc.video) {
+      scene.forward(q, agents, t, side, frame);
+      const auto simg = ops::Rasterizer::download(q, frame);
+      if (oc.renders) {
+        const auto rgb = interleave(simg.color, 3, P);
+        io::write_png(out / "renders" / "side" / (stem + ".png"), W, H, 3, rgb.data());
+      }
+      if (oc.video) side_frames.push_back(to_rgb8(simg.color, W, H));
+    }
+    nlohmann::json jf = {{"frame", t}, {"source_index", seq.frames[t].source_index}};
+    for (auto* a : agents) {
+      const double* r = a->track.row(t);
+      if (a->is_hand()) {
+        jf[a->name()] = {{"global_orient", vec(r + models::kPhiOffset, 3)},
+                         {"hand_pose", vec(r + models::kThetaOffset, models::kNumPose)},
+                         {"betas", vec(r + models::kBetaOffset, models::kNumShape)},
+                         {"transl", vec(r + models::kGammaOffset, 3)}};
+        if (oc.meshes) {
+          const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(r));
+          const auto& model = *a->spec().hand;
+          io::TriMesh m;
+          m.vertices = model.forward(p).vertices;
+          m.faces = model.data().faces;
+          io::write_ply_mesh(out / "meshes" / fmt::format("{}_{}.ply", stem, a->name()), m);
+        }
+      } else {
+        jf["object"] = {{"rotation", vec(r, 3)}, {"translation", vec(r + 3, 3)}, {"scale", a->spec().object_scale}};
+        if (oc.meshes) {
+          const auto track = to_object_track(a->track, *seq.initial.object);
+          io::TriMesh m = seq.initial.object->mesh;
+          m.vertices = track.posed_vertices(t);
+          io::write_ply_mesh(out / "meshes" / fmt::format("{}_object.ply", stem), m);
+        }
+      }
+    }
+    params.push_back(jf);
+  }
+  io::write_file_atomically(out / "params.json", nlohmann::json{{"frames", params}}.dump(1) + "\n");
+  if (oc.video) {
+    for (auto [name, frames] : {std::pair{"input", &input_frames}, {"side", &side_frames}}) {
+      std::string why;
+      if (!io::write_video(out / "renders" / fmt::format("{}.avi", name), *frames, oc.fps, &why))
+        warnings.push_back(fmt::format("video renders/{}.avi not written: {}", name, why));
+    }
+  }
+  return psnr_n ? psnr_sum / psnr_n : 0.0;
+}
+
+}  // namespace handsplat::train

@@ -1,0 +1,290 @@
+// The whole run: input checks, agents, stage 1 through the scheduler, stage 2 on the merged queue,
+// outputs, evaluation and summary.json. Partners: include/handsplat/train/reconstruct.hpp.
+#include "handsplat/train/reconstruct.hpp"
+
+#include <fmt/format.h>
+
+#include <memory>
+
+#include "handsplat/cl/context.hpp"
+#include "handsplat/cl/profiler.hpp"
+#include "handsplat/eval/prediction.hpp"
+#include "handsplat/io/atomic_file.hpp"
+#include "handsplat/io/lpips_weights.hpp"
+#include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/models/agent_init.hpp"
+#include "handsplat/ops/loss/lbs_loss.hpp"
+#include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/joint_stage.hpp"
+#include "handsplat/train/outputs.hpp"
+#include "handsplat/train/scheduler.hpp"
+
+namespace handsplat::train {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+ops::AgentConfig agent_config(const AgentsConfig& a, uint64_t seed, int agent, bool hand) {
+  ops::AgentConfig c;
+  c.resolution = a.triplane_resolution;
+  c.channels = a.triplane_channels;
+  c.appearance = a.appearance;
+  c.deformation = a.deformation;
+  c.geometry = a.geometry;
+  c.learn_geometry = a.learn_geometry;
+  c.learn_lbs = hand && a.learn_lbs;
+  c.lbs_temperature = static_cast<float>(a.lbs_temperature);
+  c.opacity = static_cast<float>(a.opacity);
+  c.seed = static_cast<unsigned>(seed * 7919 + agent);
+  return c;
+}
+
+std::vector<AgentSpec> build_specs(const io::Sequence& seq, const eval::HandModels& models, const TrainConfig& cfg) {
+  std::vector<AgentSpec> specs;
+  specs.reserve(seq.agents.size());
+  for (io::Agent which : seq.agents) {
+    AgentSpec s;
+    s.which = which;
+    models::AgentInitOptions init;
+    init.scale_factor = cfg.agents.init_scale_factor;
+    if (which == io::Agent::kObject) {
+      const auto& obj = *seq.initial.object;
+      init.target_count = cfg.agents.object_gaussians;
+      models::AttributedMesh mesh;
+      mesh.vertices = obj.mesh.vertices;
+      mesh.faces = obj.mesh.faces;
+      s.init = models::init_agent(mesh, init);
+      s.object_scale = obj.scale;
+      s.initial = object_track_values(obj);
+    } else {
+      const auto& model = which == io::Agent::kRight ? *models.right : *models.left;
+      s.hand = &model;
+      init.target_count = cfg.agents.hand_gaussians;
+      s.init = models::init_hand_agent(model.data(), init);
+      s.initial = hand_track_values(*seq.initial.hand(which));
+      if (cfg.agents.learn_lbs) s.lbs_targets = ops::lbs_targets(model.data(), s.init.means);
+    }
+    s.config = agent_config(cfg.agents, cfg.seed, static_cast<int>(which), s.is_hand());
+    specs.push_back(std::move(s));
+  }
+  return specs;
+}
+
+
+nlohmann::json metrics_json(const eval::Evaluation& e) {
+  nlohmann::json j = eval::to_json(e);
+  j.erase("frames");  // per-frame scores live in the evaluation files under stages/
+  return j;
+}
+
+nlohmann::json stage_json(const StageResult& r) {
+  return {{"iterations", r.iterations},
+          {"iterations_run", r.iterations_run},
+          {"seconds", r.seconds},
+          {"seconds_per_iteration", r.iterations_run ? r.seconds / r.iterations_run : 0.0},
+          {"first_total_loss", r.first_total},
+          {"last_total_loss", r.last_total}};
+}
+
+}  // namespace
+
+nlohmann::json reconstruct(const ReconstructOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  auto since = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  const TrainConfig& cfg = o.config;
+  validate(cfg, "configuration");
+  const fs::path out = o.out_dir;
+  fs::create_directories(out / "checkpoints");
+  const fs::path config_file = out / "config.json";
+  if (o.resume) {
+    if (!fs::exists(config_file))
+      throw std::runtime_error(fmt::format("{}: nothing to resume (no config.json of an earlier run)", config_file.string()));
+    const auto stored = resume_key(load_config(config_file));
+    if (stored != resume_key(cfg)) {
+      const auto diff = nlohmann::json::diff(stored, resume_key(cfg));
+      throw std::runtime_error(fmt::format("{}: the earlier run used another configuration (first difference at '{}'); "
+                                           "resume without --config/--profile to use the stored one",
+                                           config_file.string(), diff.empty() ? "?" : diff[0].value("path", "?")));
+    }
+  }
+  io::write_file_atomically(config_file, to_json(cfg).dump(2) + "\n");
+  Progress progress(out / "train.log", o.quiet);
+  std::vector<std::string> warnings;
+
+  // Input first: every problem is reported before any training starts.
+  io::SequenceLoadOptions lo;
+  lo.first = cfg.first_frame;
+  lo.count = cfg.frame_count;
+  lo.stride = cfg.frame_stride;
+  lo.downscale = cfg.downscale;
+  lo.load_ground_truth = o.evaluate;
+  const io::Sequence seq = io::load_sequence(o.sequence_dir, lo);
+  const bool has_gt = o.evaluate && seq.ground_truth.has_value();
+  eval::HandModels hand_models =
+      eval::load_hand_models(o.models_dir, seq.hand_model, seq.has(io::Agent::kRight), seq.has(io::Agent::kLeft));
+  for (io::Agent side : {io::Agent::kRight, io::Agent::kLeft})
+    if (seq.has(side)) (side == io::Agent::kRight ? *hand_models.right : *hand_models.left)
+                           .set_flat_hand_mean(seq.initial.hand(side)->flat_hand_mean);
+  const std::vector<AgentSpec> specs = build_specs(seq, hand_models, cfg);
+  progress.message(fmt::format("handsplat reconstruct: {} ({} frames, {}x{}, agents {}) -> {} [profile {}]",
+                               o.sequence_dir.string(), seq.num_frames(), seq.intrinsics.width, seq.intrinsics.height,
+                               [&] {
+                                 std::string s;
+                                 for (const auto& sp : specs) s += (s.empty() ? "" : ", ") + fmt::format("{} {}", sp.name(), sp.init.count);
+                                 return s;
+                               }(),
+                               out.string(), cfg.profile));
+  auto lpips = io::find_lpips_weights(o.lpips_dir);
+  if (!lpips.weights) {
+    warnings.push_back(lpips.warning);
+    progress.message("warning: " + lpips.warning);
+  }
+
+  ocl::ContextOptions copts;
+  copts.device = o.device;
+  ocl::Context ctx(copts);
+  progress.message(fmt::format("device: {} {} ({})", ctx.info().id(), ctx.info().name, ctx.info().platform_name));
+  const TargetImages targets(seq);
+  CurveLog curves;
+  if (o.resume && fs::exists(out / "curves.csv")) curves = CurveLog::read_csv(out / "curves.csv");
+  RunShared shared;
+  shared.sequence = &seq;
+  shared.targets = &targets;
+  shared.config = &cfg;
+  shared.lpips = lpips.weights ? &*lpips.weights : nullptr;
+  shared.curves = &curves;
+  shared.progress = &progress;
+  shared.stop = o.stop;
+  shared.stop_after = o.stop_after;
+  shared.start = start;
+
+  nlohmann::json summary = {{"format", "handsplat-run-summary"},
+                            {"version", 1},
+                            {"sequence", fs::absolute(o.sequence_dir).string()},
+                            {"profile", cfg.profile},
+                            {"frames", seq.num_frames()},
+                            {"image_size", {seq.intrinsics.width, seq.intrinsics.height}},
+                            {"device", fmt::format("{} {}", ctx.info().id(), ctx.info().name)}};
+  nlohmann::json metrics = nlohmann::json::object(), psnr = nlohmann::json::object(), timings = nlohmann::json::object();
+  auto evaluate_stage = [&](const std::string& name, const fs::path& dir) {
+    if (!has_gt) return;
+    const auto ev = eval::evaluate_prediction_folder(dir, o.sequence_dir, o.models_dir);
+    eval::write_evaluation_json(dir / "evaluation.json", ev);
+    metrics[name] = metrics_json(ev);
+    progress.message(fmt::format("{}: CD_h {} cm², CD {} cm², F10 {} %", name,
+                                 ev.cd_h ? fmt::format("{:.2f}", *ev.cd_h) : "n/a", ev.cd ? fmt::format("{:.2f}", *ev.cd) : "n/a",
+                                 ev.f10 ? fmt::format("{:.1f}", *ev.f10) : "n/a"));
+  };
+  const bool has_object = seq.has(io::Agent::kObject);
+  ocl::Profiler profiler;
+  ocl::Queue q = ctx.make_queue(&profiler);
+  auto flush_curves = [&] { curves.write_csv(out / "curves.csv"); };
+
+  // The initial estimate, scored the same way as the stages (a prediction folder of its own).
+  if (has_object) {
+    std::vector<float> pts;
+    for (int v = 0; v < seq.initial.object->mesh.num_vertices(); ++v)
+      for (int c = 0; c < 3; ++c) pts.push_back(static_cast<float>(seq.initial.object->mesh.vertices(v, c)));
+    PredictionTracks init{seq.initial.right, seq.initial.left, seq.initial.object, pts};
+    write_prediction_folder(out / "stages" / "initial", seq, init);
+    evaluate_stage("initial", out / "stages" / "initial");
+  }
+  std::vector<std::unique_ptr<AgentModel>> agents;
+  std::vector<AgentModel*> ptrs;
+  for (const auto& s : specs) {
+    agents.push_back(std::make_unique<AgentModel>(ctx, q, s));
+    ptrs.push_back(agents.back().get());
+  }
+  psnr["initial"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
+  timings["setup_seconds"] = since();
+
+  // Stage 1: one job per agent, in parallel queues.
+  std::vector<fs::path> ckpts;
+  for (const auto& s : specs) ckpts.push_back(out / "checkpoints" / fmt::format("single_{}.bin", s.name()));
+  SchedulerReport single;
+  try {
+    single = run_single_jobs(ctx, specs, shared, ckpts, o.resume);
+  } catch (const Interrupted&) {
+    flush_curves();
+    throw;
+  }
+  for (size_t i = 0; i < specs.size(); ++i) agents[i]->load(q, io::read_tensor_archive(ckpts[i]));
+  timings["single_seconds"] = single.seconds;
+  psnr["single"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
+  auto object_points = [&] {
+    for (auto* a : ptrs)
+      if (!a->is_hand()) return a->canonical_gaussians(ctx, q).means;
+    return std::vector<float>();
+  };
+  if (has_object) {
+    write_prediction_folder(out / "stages" / "single", seq, tracks_of(seq, ptrs, object_points()));
+    evaluate_stage("single", out / "stages" / "single");
+  }
+
+  // Stage 2: every agent on the merged queue, hands' translations only.
+  StageResult joint;
+  const double joint_start = since();
+  try {
+    joint = run_joint_stage(ctx, q, ptrs, shared, out / "checkpoints" / "joint.bin", o.resume);
+  } catch (const Interrupted&) {
+    flush_curves();
+    throw;
+  }
+  timings["joint_seconds"] = since() - joint_start;
+
+  // Outputs.
+  const double out_start = since();
+  fs::create_directories(out / "gaussians");
+  for (auto* a : ptrs) write_canonical_ply(out / "gaussians" / (a->name() + ".ply"), a->canonical_gaussians(ctx, q));
+  if (has_object) {
+    write_prediction_folder(out, seq, tracks_of(seq, ptrs, object_points()));
+    evaluate_stage("joint", out);
+  }
+  if (o.write_outputs)
+    psnr["joint"] = write_frame_outputs(ctx, q, out, seq, ptrs, cfg, warnings);
+  else
+    psnr["joint"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
+  flush_curves();
+  curves.write_plot_png(out / "curves.png");
+  timings["outputs_seconds"] = since() - out_start;
+  timings["total_seconds"] = since();
+
+  // Device time per kernel over every queue of the run.
+  std::map<std::string, ocl::KernelTiming> kernels;
+  auto fold = [&](const std::vector<ocl::KernelTiming>& ks) {
+    for (const auto& k : ks) {
+      auto& e = kernels[k.name];
+      e.name = k.name;
+      e.count += k.count;
+      e.total_ms += k.total_ms;
+    }
+  };
+  for (const auto& j : single.jobs) fold(j.kernels);
+  fold(profiler.collect());
+  nlohmann::json kj = nlohmann::json::array();
+  std::vector<ocl::KernelTiming> sorted;
+  for (auto& [n, k] : kernels) sorted.push_back(k);
+  std::sort(sorted.begin(), sorted.end(), [](auto& a, auto& b) { return a.total_ms > b.total_ms; });
+  for (const auto& k : sorted) kj.push_back({{"name", k.name}, {"count", k.count}, {"total_ms", k.total_ms}});
+
+  nlohmann::json stages = {{"single", nlohmann::json::object()}, {"joint", stage_json(joint)}};
+  for (size_t i = 0; i < specs.size(); ++i) {
+    stages["single"][specs[i].name()] = stage_json(single.jobs[i]);
+    stages["single"][specs[i].name()]["device"] = single.devices[i];
+  }
+  summary["stages"] = stages;
+  summary["timings"] = timings;
+  summary["kernels"] = kj;
+  summary["psnr_masked_db"] = psnr;
+  summary["metrics"] = has_gt ? metrics : nlohmann::json();
+  summary["warnings"] = warnings;
+  summary["config"] = to_json(cfg);
+  io::write_file_atomically(out / "summary.json", summary.dump(2) + "\n");
+  progress.message(fmt::format("PSNR in the masks: initial {:.2f} dB, single {:.2f} dB, joint {:.2f} dB",
+                               psnr["initial"].get<double>(), psnr["single"].get<double>(), psnr["joint"].get<double>()));
+  progress.message(fmt::format("done in {:.1f} s; wrote {}", since(), (out / "summary.json").string()));
+  return summary;
+}
+
+}  // namespace handsplat::train

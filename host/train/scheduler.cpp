@@ -1,0 +1,95 @@
+// run_single_jobs: threads, optional device fission, and stop propagation. Jobs share nothing mutable
+// but the thread-safe curve log and progress display, and each samples its frames from a counter-based
+// hash, so the result does not depend on the interleaving. Partners: include/handsplat/train/scheduler.hpp.
+#include "handsplat/train/scheduler.hpp"
+
+#include <fmt/format.h>
+
+#include <exception>
+#include <memory>
+#include <thread>
+
+namespace handsplat::train {
+
+SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>& specs, const RunShared& shared,
+                                const std::vector<std::filesystem::path>& checkpoints, bool resume) {
+  const TrainConfig& cfg = *shared.config;
+  SchedulerReport report;
+  report.jobs.resize(specs.size());
+  const auto t0 = std::chrono::steady_clock::now();
+
+  // Contexts: sub-devices when asked and possible, else the main context for every job.
+  std::vector<std::unique_ptr<ocl::Context>> sub_contexts;
+  if (cfg.fission && cfg.parallel && specs.size() > 1) {
+    ocl::DeviceHandle parent{cl::Platform(), main.device(), main.info()};
+    parent.platform = cl::Platform(main.device().getInfo<CL_DEVICE_PLATFORM>());
+    const int parts = static_cast<int>(std::min<size_t>(specs.size(), main.info().compute_units));
+    for (auto& h : ocl::split_device(parent, parts)) {
+      ocl::ContextOptions opts;
+      opts.cache_dir = main.cache_dir();
+      opts.disk_cache = main.cache_dir().has_value();
+      sub_contexts.push_back(std::make_unique<ocl::Context>(h, opts));
+    }
+    if (sub_contexts.empty())
+      shared.progress->message(fmt::format("note: {} cannot be split into {} sub-devices; the jobs share it",
+                                           main.info().name, parts));
+  }
+  auto context_of = [&](size_t i) -> ocl::Context& {
+    return sub_contexts.empty() ? main : *sub_contexts[i % sub_contexts.size()];
+  };
+  for (size_t i = 0; i < specs.size(); ++i)
+    report.devices.push_back(sub_contexts.empty()
+                                 ? fmt::format("{} {}", main.info().id(), main.info().name)
+                                 : fmt::format("{} {} (sub-device {} of {}, {} CUs)", main.info().id(), main.info().name,
+                                               i % sub_contexts.size(), sub_contexts.size(),
+                                               context_of(i).info().compute_units));
+
+  // A job that fails raises this flag so the others checkpoint and stop instead of running on.
+  std::atomic<bool> stop{false};
+  RunShared local = shared;
+  local.stop = &stop;
+  std::vector<std::exception_ptr> errors(specs.size());
+  std::thread watcher;
+  std::atomic<bool> finished{false};
+  if (shared.stop)
+    watcher = std::thread([&] {
+      while (!finished.load()) {
+        if (shared.stop->load()) stop.store(true);
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+    });
+  auto run_one = [&](size_t i) {
+    try {
+      report.jobs[i] = run_single_stage(context_of(i), specs[i], local, checkpoints[i], resume);
+    } catch (...) {
+      errors[i] = std::current_exception();
+      stop.store(true);
+    }
+  };
+  if (cfg.parallel) {
+    std::vector<std::thread> threads;
+    for (size_t i = 0; i < specs.size(); ++i) threads.emplace_back(run_one, i);
+    for (auto& t : threads) t.join();
+  } else {
+    for (size_t i = 0; i < specs.size() && !stop.load(); ++i) run_one(i);
+  }
+  finished.store(true);
+  if (watcher.joinable()) watcher.join();
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // A real failure outranks the interruptions it caused in the other jobs.
+  std::exception_ptr first_interrupt;
+  for (auto& e : errors) {
+    if (!e) continue;
+    try {
+      std::rethrow_exception(e);
+    } catch (const Interrupted&) {
+      if (!first_interrupt) first_interrupt = e;
+    } catch (...) {
+      throw;
+    }
+  }
+  if (first_interrupt) std::rethrow_exception(first_interrupt);
+  return report;
+}
+
+}  // namespace handsplat::train

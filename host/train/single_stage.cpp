@@ -1,0 +1,262 @@
+// The stage-1 job: one agent, its own queue and losses, Adam per device tensor (centres on the
+// log-linear schedule) and a dense host Adam over its per-frame track, as PyTorch would step a
+// [T, P] parameter whose unsampled rows get zero gradient. Partners: include/handsplat/train/single_stage.hpp.
+#include "handsplat/train/single_stage.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <memory>
+#include <optional>
+
+#include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/ops/loss/gaussian_reg.hpp"
+#include "handsplat/ops/loss/lbs_loss.hpp"
+#include "handsplat/ops/loss/lpips.hpp"
+#include "handsplat/ops/loss/mask_loss.hpp"
+#include "handsplat/ops/loss/ssim.hpp"
+#include "handsplat/ops/optim/adam.hpp"
+#include "handsplat/ref/optim/adam.hpp"
+#include "handsplat/train/checkpoint_key.hpp"
+
+namespace handsplat::train {
+
+namespace {
+
+constexpr int kStageSingle = 1;
+
+ops::RasterOptions raster_options(const TrainConfig& c) {
+  ops::RasterOptions o;
+  o.tile_height = c.tile_height;
+  o.deterministic = c.deterministic;
+  return o;
+}
+
+ops::MaskLossOptions mask_options(const LossWeights& w) {
+  ops::MaskLossOptions o;
+  o.in_mask_weight = static_cast<float>(w.mask_in);
+  o.background_weight = static_cast<float>(w.mask_background);
+  return o;
+}
+
+class SingleJob {
+ public:
+  SingleJob(ocl::Context& ctx, const AgentSpec& spec, const RunShared& shared)
+      : ctx_(ctx),
+        shared_(shared),
+        cfg_(*shared.config),
+        q_(ctx.make_queue(&profiler_)),
+        model_(ctx, q_, spec),
+        raster_(ctx, raster_options(cfg_)),
+        ssim_(ctx),
+        mask_(ctx, mask_options(cfg_.single.weights)),
+        lbs_(ctx),
+        reg_(ctx),
+        sum_(ctx),
+        schedule_(cfg_.single.lr_means_init, cfg_.single.lr_means_final, std::max(cfg_.single.iterations, 1)) {
+    if (shared.lpips && cfg_.single.weights.vgg > 0) lpips_.emplace(ctx, q_, *shared.lpips);
+    tensors_ = model_.tensors();
+    for (const auto& t : tensors_) {
+      const float lr = static_cast<float>(t.is_means ? cfg_.single.lr_means_init : cfg_.single.lr_network);
+      adams_.push_back(std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{t.name, 0, t.param->size(), lr}},
+                                                   t.param->size()));
+    }
+    track_adam_.m.assign(model_.track.values.size(), 0.0);
+    track_adam_.v.assign(model_.track.values.size(), 0.0);
+    if (spec.is_hand() && model_.net.decodes_lbs()) {
+      if (spec.lbs_targets.size() != model_.size() * models::kNumJoints)
+        throw std::invalid_argument(fmt::format("{}: {} LBS target floats, expected n*16 = {}", spec.name(),
+                                                spec.lbs_targets.size(), model_.size() * models::kNumJoints));
+      lbs_targets_ = ocl::DeviceBuffer<float>(ctx, q_, std::span<const float>(spec.lbs_targets));
+    }
+    series_ = "single/" + spec.name();
+  }
+
+  StageResult run(const std::filesystem::path& checkpoint, bool resume) {
+    StageResult result;
+    result.series = series_;
+    result.iterations = cfg_.single.iterations;
+    int it = 0;
+    if (resume && std::filesystem::exists(checkpoint)) {
+      bool done = false;
+      it = load(checkpoint, done);
+      shared_.progress->message(fmt::format("[{}] resumed from {} at iteration {}{}", series_, checkpoint.string(), it,
+                                            done ? " (stage already complete)" : ""));
+      if (done) return result;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    int ran = 0;
+    for (; it < cfg_.single.iterations; ++it) {
+      if ((shared_.stop && shared_.stop->load()) || (shared_.stop_after >= 0 && ran >= shared_.stop_after)) {
+        save(checkpoint, it, false);
+        throw Interrupted(fmt::format("{} stopped at iteration {}; checkpoint {}", series_, it, checkpoint.string()));
+      }
+      const ops::LossReport report = step(it);
+      ++ran;
+      const double total = report.total();
+      if (ran == 1) result.first_total = total;
+      result.last_total = total;
+      const int done_its = it + 1;
+      if (done_its % cfg_.log_every == 0 || done_its == cfg_.single.iterations || ran == 1) {
+        log(report, done_its, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), ran);
+        profiler_.collect();
+      }
+      if (done_its % cfg_.checkpoint_every == 0 && done_its < cfg_.single.iterations) save(checkpoint, done_its, false);
+    }
+    save(checkpoint, cfg_.single.iterations, true);
+    result.iterations_run = ran;
+    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    result.kernels = profiler_.collect();
+    return result;
+  }
+
+ private:
+  ops::LossReport step(int it) {
+    const auto& seq = *shared_.sequence;
+    const auto& w = cfg_.single.weights;
+    const int H = seq.intrinsics.height, W = seq.intrinsics.width;
+    const int t = sample_frame(cfg_.seed, kStageSingle, static_cast<int>(model_.spec().which), it, 0, seq.num_frames());
+    shared_.targets->upload(ctx_, q_, t, model_.spec().which, targets_);
+    models::HandJacobians jac;
+    const auto A = model_.transforms(t, model_.is_hand() ? &jac : nullptr);
+    model_.net.forward(q_, A, gauss_);
+    const float background[3] = {0.f, 0.f, 0.f};
+    raster_.forward(q_, gauss_, seq.intrinsics.camera(), background, frame_);
+
+    ops::LossReport report;
+    report.iteration = it;
+    v_color_.resize(ctx_, static_cast<size_t>(3) * H * W);
+    v_color_.fill(q_, 0.f);
+    report.add("ssim", ssim_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, 3, H, W,
+                                              static_cast<float>(w.ssim), v_color_),
+               w.ssim);
+    if (lpips_) {
+      report.add("vgg", lpips_->forward(q_, frame_.color, targets_.gt, H, W), w.vgg);
+      lpips_->backward(q_, static_cast<float>(w.vgg), v_color_, true);
+    }
+    const auto mask = mask_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, targets_.union_mask, 3, H,
+                                             W, v_color_);
+    report.add("mask", mask.total, 1.0);
+    raster_.backward(q_, gauss_, frame_, v_color_, nullptr, nullptr, ggrads_);
+    const size_t n = model_.size();
+    report.add("color", reg_.color_loss(q_, gauss_.colors, n, 3, static_cast<float>(w.color), ggrads_.colors), w.color);
+    report.add("scale", reg_.scale_loss(q_, gauss_.scales, n, static_cast<float>(w.scale), ggrads_.scales), w.scale);
+    const ocl::DeviceBuffer<float>* v_lbs = nullptr;
+    if (!lbs_targets_.empty()) {
+      v_lbs_.resize(ctx_, n * models::kNumJoints);
+      v_lbs_.fill(q_, 0.f);
+      report.add("lbs", lbs_.forward_backward(q_, model_.net.lbs_weights(), lbs_targets_, n, static_cast<float>(w.lbs), v_lbs_),
+                 w.lbs);
+      v_lbs = &v_lbs_;
+    }
+    model_.net.backward(q_, ggrads_, model_.grads, v_lbs);
+
+    // Every check before anything moves, so a bad value leaves the whole state as it was.
+    report.check_finite();
+    for (const auto& tensor : tensors_)
+      if (!std::isfinite(sum_.sum_squares(q_, *tensor.grad, 0, tensor.grad->size())))
+        throw std::runtime_error(fmt::format("{}: gradient of '{}' is not finite at iteration {}", series_, tensor.name, it));
+    std::vector<double> g_track(model_.track.values.size(), 0.0);
+    if (cfg_.single.learn_frame_params) {
+      const auto g = model_.frame_gradient(t, model_.grads.transforms, model_.is_hand() ? &jac : nullptr);
+      for (size_t i = 0; i < g.size(); ++i) {
+        if (!std::isfinite(g[i]))
+          throw std::runtime_error(fmt::format("{}: gradient of frame {}'s parameter {} is not finite at iteration {}",
+                                               series_, t, i, it));
+        g_track[static_cast<size_t>(t) * model_.track.width + i] = g[i];
+      }
+    }
+
+    for (size_t i = 0; i < tensors_.size(); ++i) {
+      if (tensors_[i].is_means) adams_[i]->set_lr(tensors_[i].name, static_cast<float>(schedule_(it)));
+      adams_[i]->step(q_, *tensors_[i].param, *tensors_[i].grad, it);
+    }
+    if (cfg_.single.learn_frame_params) ref::adam_step(model_.track.values, g_track, track_adam_, cfg_.single.lr_frame);
+    return report;
+  }
+
+  void log(const ops::LossReport& report, int done_its, double seconds, int ran) {
+    CurveRow row;
+    row.series = series_;
+    row.iteration = done_its;
+    row.seconds = shared_.seconds();
+    row.terms.emplace_back("total", report.total());
+    for (const auto& t : report.terms) row.terms.emplace_back(t.name, t.value);
+    if (shared_.curves) shared_.curves->add(row);
+    // Rate from this process's iterations so a resumed run's ETA is honest.
+    const double rate_seconds = ran > 0 ? seconds * done_its / ran : seconds;
+    shared_.progress->iteration(series_, done_its, cfg_.single.iterations, report, rate_seconds);
+  }
+
+  void save(const std::filesystem::path& path, int next_iteration, bool done) {
+    io::TensorArchive a;
+    model_.save(q_, a);
+    const std::string p = model_.name() + "/";
+    for (size_t i = 0; i < tensors_.size(); ++i) {
+      a.put(p + "adam/" + tensors_[i].name + "/m", adams_[i]->first_moment().read(q_));
+      a.put(p + "adam/" + tensors_[i].name + "/v", adams_[i]->second_moment().read(q_));
+      a.put(p + "adam/" + tensors_[i].name + "/steps", std::vector<int64_t>{adams_[i]->steps()});
+    }
+    a.put(p + "track_adam/m", track_adam_.m);
+    a.put(p + "track_adam/v", track_adam_.v);
+    a.put(p + "track_adam/steps", std::vector<int64_t>{track_adam_.step});
+    a.set_meta({{"stage", "single"},
+                {"agent", model_.name()},
+                {"iteration", next_iteration},
+                {"done", done},
+                {"config", single_stage_key(cfg_)}});
+    io::write_tensor_archive(path, a);
+  }
+
+  int load(const std::filesystem::path& path, bool& done) {
+    const io::TensorArchive a = io::read_tensor_archive(path);
+    check_resume_key(a, path, single_stage_key(cfg_), "single", model_.name());
+    model_.load(q_, a);
+    const std::string p = model_.name() + "/";
+    for (size_t i = 0; i < tensors_.size(); ++i) {
+      const size_t n = tensors_[i].param->size();
+      adams_[i]->restore(q_, a.floats(p + "adam/" + tensors_[i].name + "/m", n),
+                         a.floats(p + "adam/" + tensors_[i].name + "/v", n),
+                         static_cast<int>(a.ints(p + "adam/" + tensors_[i].name + "/steps", 1)[0]));
+    }
+    track_adam_.m = a.doubles(p + "track_adam/m", track_adam_.m.size());
+    track_adam_.v = a.doubles(p + "track_adam/v", track_adam_.v.size());
+    track_adam_.step = static_cast<int>(a.ints(p + "track_adam/steps", 1)[0]);
+    done = a.meta().value("done", false);
+    return a.meta().value("iteration", 0);
+  }
+
+  ocl::Context& ctx_;
+  const RunShared& shared_;
+  const TrainConfig& cfg_;
+  ocl::Profiler profiler_;
+  ocl::Queue q_;
+  AgentModel model_;
+  ops::Rasterizer raster_;
+  ops::SsimLoss ssim_;
+  ops::MaskLoss mask_;
+  ops::LbsLoss lbs_;
+  ops::GaussianReg reg_;
+  ops::DeviceSum sum_;
+  std::optional<ops::Lpips> lpips_;
+  ops::LogLinearSchedule schedule_;
+  std::vector<NamedTensor> tensors_;
+  std::vector<std::unique_ptr<ops::Adam>> adams_;
+  ref::AdamStateD track_adam_;
+  ocl::DeviceBuffer<float> lbs_targets_, v_color_, v_lbs_;
+  DeviceTargets targets_;
+  ops::DeviceGaussians gauss_;
+  ops::DeviceGaussianGrads ggrads_;
+  ops::RasterFrame frame_;
+  std::string series_;
+};
+
+}  // namespace
+
+StageResult run_single_stage(ocl::Context& ctx, const AgentSpec& spec, const RunShared& shared,
+                             const std::filesystem::path& checkpoint, bool resume) {
+  SingleJob job(ctx, spec, shared);
+  return job.run(checkpoint, resume);
+}
+
+}  // namespace handsplat::train

@@ -1,0 +1,107 @@
+// The trainer's configuration: every loss weight, learning rate, iteration count and size of both
+// stages, as one JSON file. Two built-in profiles: `paper` (the seed paper's values: 45K iterations,
+// ~50k Gaussians per hand, triplane 256²x32) and `fast` (the bundled sample on a 2-core CPU in minutes).
+// A file may name a base profile and override any subset of fields; unknown keys are errors.
+// Partners: host/train/config.cpp, tests/train/test_config.cpp, docs/training.md.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace handsplat::train {
+
+// λ of each term (seed paper eq. 4, 5, 7); the mask weights are the released code's.
+struct LossWeights {
+  double ssim = 0.2;              // λ1, 1 − masked SSIM
+  double vgg = 1.0;               // λ2, LPIPS-VGG (needs the converted weights, docs/lpips.md)
+  double lbs = 1000.0;            // λ3, hands only
+  double mask_in = 1.3;           // λ4, in-mask L1
+  double mask_background = 10.0;  // λ5, colour outside every agent's mask
+  double color = 0.1;             // λ6, stage 1 only
+  double scale = 100.0;           // λ7, stage 1 only
+};
+
+struct AgentsConfig {
+  int hand_gaussians = 50000;
+  int object_gaussians = 20000;
+  // In-plane standard deviation of an initial Gaussian / mean incident edge length. At 1 the splats of
+  // neighbouring vertices overlap (alpha ~0.85 midway); at 0.5 they leave visible holes between them.
+  double init_scale_factor = 1.0;
+  int triplane_resolution = 256;
+  int triplane_channels = 32;
+  std::vector<int> appearance = {64, 64};
+  std::vector<int> deformation = {128, 128};
+  std::vector<int> geometry = {128, 128};
+  bool learn_geometry = false;  // paper mode: decode rotation, scale and offset too
+  bool learn_lbs = true;
+  double lbs_temperature = 1.0;
+  double opacity = 1.0;  // constant opacity of every Gaussian (the released code's hands)
+};
+
+struct SingleStageConfig {
+  int iterations = 45000;
+  double lr_means_init = 1.6e-4;  // log-linear decay over the stage (3DGS)
+  double lr_means_final = 1.6e-6;
+  double lr_network = 1e-4;       // triplane planes and every decoder weight
+  double lr_frame = 1e-4;         // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
+  bool learn_frame_params = true;
+  LossWeights weights;
+};
+
+struct JointStageConfig {
+  int iterations = 5000;
+  int batch_frames = 1;             // frames rendered per iteration (gradients summed); -1: every frame
+  double lr_transl = 1e-4;          // hands' Γ
+  bool learn_global_orient = false;  // the released code also moves the hands' Φ
+  double lr_global_orient = 1e-4;
+  std::string contact = "translation";  // "translation" (eq. 8) or "wrist_to_box_centre" (released code)
+  double contact_weight = 1.0;          // λ8
+  LossWeights weights;
+};
+
+struct OutputConfig {
+  bool renders = true;      // PNG of every frame, input camera and side view
+  bool video = true;        // the same as two videos
+  bool exr = true;          // R, G, B, A, Z per frame
+  bool meshes = true;       // posed hand meshes and object mesh per frame
+  double side_view_degrees = 90.0;  // orbit of the side camera about the vertical axis
+  double fps = 15.0;
+};
+
+struct TrainConfig {
+  std::string profile = "paper";  // the base the file started from
+  uint64_t seed = 1;
+  // Frames of the sequence used (io::SequenceLoadOptions).
+  int first_frame = 0;
+  int frame_count = -1;
+  int frame_stride = 1;
+  int downscale = 1;
+  AgentsConfig agents;
+  SingleStageConfig single;
+  JointStageConfig joint;
+  int tile_height = 16;
+  bool deterministic = false;  // fixed-order gradient sums: bit-identical runs
+  bool parallel = true;        // stage-1 jobs run concurrently (one queue and thread per agent)
+  bool fission = false;        // split the device into sub-devices, one per job (when supported)
+  int log_every = 10;          // iterations between progress lines and curve points
+  int checkpoint_every = 500;  // iterations between checkpoints (and one at the end of each stage)
+  OutputConfig output;
+};
+
+// The built-in profiles: "paper", "fast". Throws std::invalid_argument listing them for another name.
+TrainConfig profile_config(const std::string& name);
+std::vector<std::string> profile_names();
+
+// Every field, nested as the file stores it.
+nlohmann::json to_json(const TrainConfig& config);
+// Starts from j["profile"] (default "paper") and applies every other field. Throws std::runtime_error
+// naming `source` and the dotted field for an unknown key, a wrong type or a value out of range.
+TrainConfig config_from_json(const nlohmann::json& j, const std::string& source);
+TrainConfig load_config(const std::filesystem::path& path);
+// Range checks (positive sizes and counts, finite non-negative weights, known contact variant).
+void validate(const TrainConfig& config, const std::string& source);
+
+}  // namespace handsplat::train

@@ -1,0 +1,50 @@
+// What a reconstruction writes besides checkpoints: canonical Gaussians as standard 3DGS PLY, the
+// prediction folder `handsplat evaluate` reads, and per frame the renders (input camera and a side
+// view) as PNG and video, RGB/alpha/depth EXR, posed meshes and the optimised parameters.
+// Every file is written atomically. Partners: host/train/outputs.cpp, docs/training.md, docs/evaluation.md.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "handsplat/eval/prediction.hpp"
+#include "handsplat/train/agent_model.hpp"
+#include "handsplat/train/config.hpp"
+
+namespace handsplat::train {
+
+// Canonical Gaussians (colour features(3) in [0, 1]) as a 3DGS PLY with SH degree 0, so common splat
+// viewers open it: f_dc = (rgb − 0.5) / C0, opacity as a logit (clamped inside (0, 1)), log scales.
+void write_canonical_ply(const std::filesystem::path& path, const raster::Gaussians& canonical);
+
+// A prediction folder (docs/evaluation.md): prediction.json with every present hand's track, the object
+// pose and scale, and object.ply with the object's canonical points (Gaussian centres, or for the
+// initial estimate its mesh vertices). Frames are the sequence's source indices.
+struct PredictionTracks {
+  std::optional<io::HandTrack> right, left;
+  std::optional<io::ObjectTrack> object;
+  std::vector<float> object_points;  // [n, 3] canonical (before the object's scale)
+};
+void write_prediction_folder(const std::filesystem::path& dir, const io::Sequence& sequence,
+                             const PredictionTracks& tracks);
+PredictionTracks tracks_of(const io::Sequence& sequence, const std::vector<AgentModel*>& agents,
+                           const std::vector<float>& object_points);
+
+// A camera that looks at `centre` from the side: the input camera orbited by `degrees` about the
+// vertical (image y) axis through centre, same intrinsics.
+raster::Camera side_camera(const raster::Camera& input, const Eigen::Vector3d& centre, double degrees);
+
+// Renders of every frame from the input camera and the side view (PNG, video), EXR (R G B A Z of the
+// input view), posed meshes and params.json under out_dir, as OutputConfig asks. Returns the mean PSNR
+// inside the union of the masks over the frames (input view), and adds warnings (e.g. no video codec).
+double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const std::filesystem::path& out_dir,
+                           const io::Sequence& sequence, const std::vector<AgentModel*>& agents,
+                           const TrainConfig& config, std::vector<std::string>& warnings);
+
+// Mean PSNR inside the union of the masks over every frame (no files written).
+double masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& sequence,
+                               const std::vector<AgentModel*>& agents, const TrainConfig& config);
+
+}  // namespace handsplat::train

@@ -1,0 +1,69 @@
+// What every training job of one run shares, read-only or thread-safe: the sequence and its targets,
+// the configuration, the optional LPIPS weights, the curve log, the progress display, and the stop
+// request (Ctrl-C). Plus the frame sampler that makes a run independent of scheduling.
+// Partners: host/train/run_state.cpp, host/train/single_stage.cpp, host/train/joint_stage.cpp.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+
+#include "handsplat/io/sequence.hpp"
+#include "handsplat/ops/loss/loss_report.hpp"
+#include "handsplat/ref/nn/vgg.hpp"
+#include "handsplat/train/config.hpp"
+#include "handsplat/train/curves.hpp"
+#include "handsplat/train/targets.hpp"
+
+namespace handsplat::train {
+
+// Thrown by a job that saw the stop request; its checkpoint is saved before.
+struct Interrupted : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Progress lines to stdout and to the run's log file; thread-safe. On a terminal the per-iteration
+// lines of the concurrent jobs share one status line rewritten in place; otherwise (pipes, CI) every
+// line is printed as it comes.
+class Progress {
+ public:
+  Progress(const std::filesystem::path& log_file, bool quiet = false);
+  void message(const std::string& text);  // always printed and logged
+  // "[single/right] 120/600 | total 0.412 ssim 0.101 mask 0.222 ... | 8.1 it/s | ETA 0:52"
+  void iteration(const std::string& series, int iteration, int total, const ops::LossReport& report, double seconds);
+
+ private:
+  std::mutex mutex_;
+  std::ofstream log_;
+  bool quiet_;
+  bool tty_;
+  std::map<std::string, std::string> status_;
+};
+
+struct RunShared {
+  const io::Sequence* sequence = nullptr;
+  const TargetImages* targets = nullptr;
+  const TrainConfig* config = nullptr;
+  const ref::nn::LpipsWeights* lpips = nullptr;  // null: the VGG term is off (warned once)
+  CurveLog* curves = nullptr;
+  Progress* progress = nullptr;
+  const std::atomic<bool>* stop = nullptr;  // Ctrl-C
+  int stop_after = -1;  // tests: behave as if Ctrl-C came after this many iterations of a job in this process
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+
+  double seconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+};
+
+// The frame of (stage, agent, iteration, slot): a counter-based hash (splitmix64) of the run seed, so
+// the choice never depends on which job ran first or on whether the run was resumed.
+int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, int frames);
+
+}  // namespace handsplat::train

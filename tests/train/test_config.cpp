@@ -1,0 +1,87 @@
+// The trainer's configuration (include/handsplat/train/config.hpp): profiles, JSON round trip, and
+// that every bad field is named in the error.
+#include <gtest/gtest.h>
+
+#include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/config.hpp"
+
+namespace handsplat::test {
+namespace {
+
+using train::config_from_json;
+using train::profile_config;
+
+std::string error_of(const nlohmann::json& j) {
+  try {
+    config_from_json(j, "cfg.json");
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(TrainConfig, PaperProfileHasThePapersValues) {
+  const auto c = profile_config("paper");
+  EXPECT_EQ(c.single.iterations, 45000);
+  EXPECT_DOUBLE_EQ(c.single.lr_means_init, 1.6e-4);
+  EXPECT_DOUBLE_EQ(c.single.lr_means_final, 1.6e-6);
+  EXPECT_DOUBLE_EQ(c.single.lr_network, 1e-4);
+  EXPECT_DOUBLE_EQ(c.single.weights.ssim, 0.2);
+  EXPECT_DOUBLE_EQ(c.single.weights.vgg, 1.0);
+  EXPECT_DOUBLE_EQ(c.single.weights.lbs, 1000.0);
+  EXPECT_DOUBLE_EQ(c.single.weights.color, 0.1);
+  EXPECT_DOUBLE_EQ(c.single.weights.scale, 100.0);
+  EXPECT_DOUBLE_EQ(c.joint.contact_weight, 1.0);
+  EXPECT_EQ(c.joint.contact, "translation");
+  EXPECT_EQ(c.agents.hand_gaussians, 50000);
+  EXPECT_EQ(c.agents.triplane_resolution, 256);
+  EXPECT_EQ(c.agents.triplane_channels, 32);
+}
+
+TEST(TrainConfig, RoundTripsEveryProfile) {
+  for (const auto& name : train::profile_names()) {
+    const auto c = profile_config(name);
+    const auto j = train::to_json(c);
+    const auto back = config_from_json(j, name);
+    EXPECT_EQ(train::to_json(back), j) << name;
+  }
+}
+
+TEST(TrainConfig, FileOverridesItsBaseProfile) {
+  const auto c = config_from_json({{"profile", "fast"}, {"single", {{"iterations", 7}, {"weights", {{"ssim", 0.5}}}}}}, "f");
+  EXPECT_EQ(c.profile, "fast");
+  EXPECT_EQ(c.single.iterations, 7);
+  EXPECT_DOUBLE_EQ(c.single.weights.ssim, 0.5);
+  EXPECT_EQ(c.agents.hand_gaussians, profile_config("fast").agents.hand_gaussians);
+}
+
+TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
+  EXPECT_NE(error_of({{"single", {{"iterationz", 3}}}}).find("cfg.json: unknown field 'single.iterationz'"), std::string::npos);
+  EXPECT_NE(error_of({{"single", {{"iterations", "many"}}}}).find("'single.iterations'"), std::string::npos);
+  EXPECT_NE(error_of({{"single", {{"iterations", "many"}}}}).find("expected an integer"), std::string::npos);
+  EXPECT_NE(error_of({{"agents", {{"hand_gaussians", 0}}}}).find("'agents.hand_gaussians' is 0, expected > 0"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"joint", {{"contact", "glue"}}}}).find("'joint.contact'"), std::string::npos);
+  EXPECT_NE(error_of({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
+  EXPECT_NE(error_of({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"), std::string::npos);
+  EXPECT_NE(error_of({{"agents", {{"appearance", {64, 0}}}}}).find("'agents.appearance' has width 0"), std::string::npos);
+  EXPECT_NE(error_of(nlohmann::json::array()).find("expected a JSON object"), std::string::npos);
+  // Stage 2 has no L_render: its weights block has no colour term.
+  EXPECT_NE(error_of({{"joint", {{"weights", {{"color", 1.0}}}}}}).find("unknown field 'joint.weights.color'"),
+            std::string::npos);
+}
+
+TEST(TrainConfig, ResumeKeyIgnoresOnlyWhatDoesNotChangeTheResult) {
+  auto a = profile_config("fast");
+  auto b = a;
+  b.log_every = 1;
+  b.checkpoint_every = 3;
+  b.parallel = !a.parallel;
+  b.output.video = false;
+  EXPECT_EQ(train::resume_key(a), train::resume_key(b));
+  b.single.lr_frame *= 2;
+  EXPECT_NE(train::resume_key(a), train::resume_key(b));
+}
+
+}  // namespace
+}  // namespace handsplat::test

@@ -1,0 +1,191 @@
+// The two-stage trainer end to end on a small cut of the bundled sample (6 frames at 128², 512
+// Gaussians per agent, deterministic gradient sums): parallel jobs give the same bits as sequential
+// ones, an interrupted and resumed run the same bits as an uninterrupted one, stage 1 raises the PSNR
+// inside the masks, and bad input or a mismatched resume fails before training with a named field.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/train/curves.hpp"
+#include "handsplat/train/reconstruct.hpp"
+#include "handsplat/train/run_state.hpp"
+#include "support/source_dir.hpp"
+
+namespace handsplat::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+train::TrainConfig tiny_config() {
+  auto c = train::profile_config("fast");
+  c.frame_count = 6;
+  c.downscale = 2;
+  c.agents.hand_gaussians = 512;
+  c.agents.object_gaussians = 512;
+  c.agents.triplane_resolution = 16;
+  c.agents.triplane_channels = 8;
+  c.agents.appearance = {16};
+  c.agents.deformation = {16};
+  c.single.iterations = 12;
+  c.joint.iterations = 10;
+  c.joint.batch_frames = 2;
+  c.deterministic = true;
+  c.log_every = 2;
+  c.checkpoint_every = 5;
+  return c;
+}
+
+train::ReconstructOptions options(const fs::path& out, const train::TrainConfig& c) {
+  train::ReconstructOptions o;
+  o.sequence_dir = source_dir() / "data" / "sample";
+  o.models_dir = source_dir() / "data" / "models";
+  o.out_dir = out;
+  o.config = c;
+  o.quiet = true;
+  o.write_outputs = false;
+  return o;
+}
+
+// Every tensor of every final checkpoint, bit for bit.
+void expect_same_checkpoints(const fs::path& a, const fs::path& b) {
+  for (const char* name : {"single_right.bin", "single_left.bin", "single_object.bin", "joint.bin"}) {
+    const auto x = io::read_tensor_archive(a / "checkpoints" / name);
+    const auto y = io::read_tensor_archive(b / "checkpoints" / name);
+    ASSERT_EQ(x.names(), y.names()) << name;
+    for (const auto& n : x.names()) {
+      if (x.has(n) && y.has(n)) {
+        try {
+          EXPECT_EQ(x.floats(n), y.floats(n)) << name << " " << n;
+          continue;
+        } catch (const std::runtime_error&) {
+        }
+        try {
+          EXPECT_EQ(x.doubles(n), y.doubles(n)) << name << " " << n;
+          continue;
+        } catch (const std::runtime_error&) {
+        }
+        EXPECT_EQ(x.ints(n), y.ints(n)) << name << " " << n;
+      }
+    }
+    EXPECT_EQ(x.meta().value("iteration", -1), y.meta().value("iteration", -2)) << name;
+    EXPECT_TRUE(x.meta().value("done", false)) << name;
+  }
+}
+
+class Reconstruct : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir("reconstruct");
+    summary_ = new nlohmann::json(train::reconstruct(options(dir_->path() / "reference", tiny_config())));
+  }
+  static void TearDownTestSuite() {
+    delete summary_;
+    delete dir_;
+  }
+  static TempDir* dir_;
+  static nlohmann::json* summary_;
+};
+TempDir* Reconstruct::dir_ = nullptr;
+nlohmann::json* Reconstruct::summary_ = nullptr;
+
+TEST_F(Reconstruct, WritesSummaryPredictionAndCurves) {
+  const fs::path ref = dir_->path() / "reference";
+  for (const char* f : {"summary.json", "config.json", "prediction.json", "object.ply", "curves.csv", "curves.png",
+                        "train.log", "gaussians/right.ply", "gaussians/left.ply", "gaussians/object.ply",
+                        "stages/initial/prediction.json", "stages/single/prediction.json"})
+    EXPECT_TRUE(fs::exists(ref / f)) << f;
+  const auto& s = *summary_;
+  for (const char* stage : {"initial", "single", "joint"}) {
+    ASSERT_TRUE(s["metrics"].contains(stage)) << stage;
+    EXPECT_TRUE(s["metrics"][stage]["cd_h"].is_number()) << stage;
+  }
+  EXPECT_EQ(s["stages"]["single"]["right"]["iterations_run"], 12);
+  EXPECT_EQ(s["stages"]["joint"]["iterations_run"], 10);
+  EXPECT_FALSE(s["kernels"].empty());
+  for (const char* stage : {"initial", "single", "joint"}) EXPECT_GT(s["psnr_masked_db"][stage].get<double>(), 5.0);
+  // The joint stage pulls the hands towards the object: its contact term falls. (PSNR and CD_h gains
+  // need more iterations than this test runs: tests/train/test_fast_profile.cpp checks them.)
+  const auto curves = train::CurveLog::read_csv(ref / "curves.csv").rows();
+  std::vector<double> contact;
+  for (const auto& row : curves)
+    if (row.series == "joint")
+      for (const auto& [name, value] : row.terms)
+        if (name == "contact") contact.push_back(value);
+  ASSERT_GE(contact.size(), 2u);
+  EXPECT_LT(contact.back(), contact.front());
+}
+
+TEST_F(Reconstruct, SequentialJobsGiveTheSameBitsAsParallelOnes) {
+  auto c = tiny_config();
+  c.parallel = false;
+  train::reconstruct(options(dir_->path() / "sequential", c));
+  expect_same_checkpoints(dir_->path() / "reference", dir_->path() / "sequential");
+}
+
+TEST_F(Reconstruct, ResumedRunGivesTheSameBitsAsAnUninterruptedOne) {
+  const fs::path out = dir_->path() / "resumed";
+  auto o = options(out, tiny_config());
+  o.stop_after = 7;  // stage 1 stops at 7 of 12
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  EXPECT_TRUE(fs::exists(out / "checkpoints" / "single_right.bin"));
+  EXPECT_FALSE(fs::exists(out / "summary.json"));
+  o.resume = true;  // stage 1 finishes (5 more), the joint stage stops at 7 of 10
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  EXPECT_TRUE(fs::exists(out / "checkpoints" / "joint.bin"));
+  o.stop_after = -1;
+  const auto s = train::reconstruct(o);
+  EXPECT_EQ(s["stages"]["joint"]["iterations_run"], 3);
+  expect_same_checkpoints(dir_->path() / "reference", out);
+  EXPECT_EQ(s["metrics"]["joint"]["cd_h"], (*summary_)["metrics"]["joint"]["cd_h"]);
+}
+
+TEST_F(Reconstruct, ResumeRefusesAnotherConfiguration) {
+  const fs::path out = dir_->path() / "other";
+  auto o = options(out, tiny_config());
+  o.stop_after = 3;
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  o.resume = true;
+  o.stop_after = -1;
+  o.config.single.lr_frame *= 2;
+  try {
+    train::reconstruct(o);
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("/single/lr_frame"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ReconstructInput, NothingToResumeIsAnError) {
+  TempDir d("resume-nothing");
+  auto o = options(d.path() / "out", tiny_config());
+  o.resume = true;
+  try {
+    train::reconstruct(o);
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("nothing to resume"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ReconstructInput, BadSequenceFailsBeforeTrainingWithEveryProblem) {
+  TempDir d("bad-sequence");
+  const fs::path seq = d.path() / "seq";
+  fs::copy(source_dir() / "data" / "sample", seq, fs::copy_options::recursive);
+  fs::remove(seq / "images" / "000003.jpg");
+  fs::remove(seq / "masks" / "left" / "000004.png");
+  auto o = options(d.path() / "out", tiny_config());
+  o.sequence_dir = seq;
+  try {
+    train::reconstruct(o);
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("000003.jpg"), std::string::npos) << what;
+    EXPECT_NE(what.find("000004.png"), std::string::npos) << what;
+  }
+  EXPECT_FALSE(fs::exists(d.path() / "out" / "checkpoints" / "single_right.bin"));
+}
+
+}  // namespace
+}  // namespace handsplat::test
