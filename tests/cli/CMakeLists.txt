@@ -15,3 +15,19 @@ add_test(NAME cli.render_bad_camera COMMAND handsplat_cli render ${scene} --came
 set_tests_properties(cli.render_bad_camera PROPERTIES WILL_FAIL TRUE)
 add_test(NAME cli.render_bad_camera_message COMMAND handsplat_cli render ${scene} --camera ${out}/bad_camera.json --out ${out}/x.exr)
 set_tests_properties(cli.render_bad_camera_message PROPERTIES PASS_REGULAR_EXPRESSION "bad_camera.json: field 'width' is 0")
+
+# `handsplat reconstruct`: the effective configuration, a bad configuration named by file and field,
+# and a short run of the bundled sample (8 frames at half size, a few iterations) through the
+# executable, with the exit code and the summary line it prints.
+add_test(NAME cli.reconstruct_print_config COMMAND handsplat_cli reconstruct --profile fast --print-config)
+set_tests_properties(cli.reconstruct_print_config PROPERTIES PASS_REGULAR_EXPRESSION "\"profile\": \"fast\"")
+file(WRITE "${out}/bad_train.json" "{\"profile\": \"fast\", \"single\": {\"iterations\": -4}}")
+add_test(NAME cli.reconstruct_bad_config COMMAND handsplat_cli reconstruct ${PROJECT_SOURCE_DIR}/data/sample
+         --config ${out}/bad_train.json --out ${out}/bad_run)
+set_tests_properties(cli.reconstruct_bad_config PROPERTIES PASS_REGULAR_EXPRESSION "bad_train.json: invalid configuration:.*'single.iterations' is -4")
+file(WRITE "${out}/short_train.json" "{\"profile\": \"fast\", \"frames\": {\"count\": 8, \"downscale\": 2},
+  \"agents\": {\"hand_gaussians\": 512, \"object_gaussians\": 512, \"triplane_resolution\": 16},
+  \"single\": {\"iterations\": 6}, \"joint\": {\"iterations\": 3}, \"output\": {\"video\": false}}")
+add_test(NAME cli.reconstruct_short COMMAND handsplat_cli reconstruct ${PROJECT_SOURCE_DIR}/data/sample
+         --config ${out}/short_train.json --out ${out}/short_run --models ${PROJECT_SOURCE_DIR}/data/models)
+set_tests_properties(cli.reconstruct_short PROPERTIES PASS_REGULAR_EXPRESSION "PSNR in the masks: initial .* joint .* dB")

@@ -123,6 +123,14 @@ TEST_F(Reconstruct, SequentialJobsGiveTheSameBitsAsParallelOnes) {
   expect_same_checkpoints(dir_->path() / "reference", dir_->path() / "sequential");
 }
 
+TEST_F(Reconstruct, JobsOnSubDevicesGiveTheSameBits) {
+  auto c = tiny_config();
+  c.fission = true;  // where the device cannot be split, the jobs share it and this still holds
+  const auto s = train::reconstruct(options(dir_->path() / "fission", c));
+  expect_same_checkpoints(dir_->path() / "reference", dir_->path() / "fission");
+  EXPECT_TRUE(s["stages"]["single"]["right"]["device"].is_string());
+}
+
 TEST_F(Reconstruct, ResumedRunGivesTheSameBitsAsAnUninterruptedOne) {
   const fs::path out = dir_->path() / "resumed";
   auto o = options(out, tiny_config());
