@@ -250,23 +250,27 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   timings["outputs_seconds"] = since() - out_start;
   timings["total_seconds"] = since();
 
-  // Device time per kernel over every queue of the run.
-  std::map<std::string, ocl::KernelTiming> kernels;
-  auto fold = [&](const std::vector<ocl::KernelTiming>& ks) {
-    for (const auto& k : ks) {
-      auto& e = kernels[k.name];
-      e.name = k.name;
-      e.count += k.count;
-      e.total_ms += k.total_ms;
-    }
+  // Device time per kernel: the stage-1 jobs' queues folded, and the main queue (evaluation renders,
+  // the joint stage, outputs).
+  auto kernel_table = [](const std::vector<std::vector<ocl::KernelTiming>>& lists) {
+    std::map<std::string, ocl::KernelTiming> kernels;
+    for (const auto& ks : lists)
+      for (const auto& k : ks) {
+        auto& e = kernels[k.name];
+        e.name = k.name;
+        e.count += k.count;
+        e.total_ms += k.total_ms;
+      }
+    std::vector<ocl::KernelTiming> sorted;
+    for (auto& [n, k] : kernels) sorted.push_back(k);
+    std::sort(sorted.begin(), sorted.end(), [](auto& a, auto& b) { return a.total_ms > b.total_ms; });
+    nlohmann::json j = nlohmann::json::array();
+    for (const auto& k : sorted) j.push_back({{"name", k.name}, {"count", k.count}, {"total_ms", k.total_ms}});
+    return j;
   };
-  for (const auto& j : single.jobs) fold(j.kernels);
-  fold(profiler.collect());
-  nlohmann::json kj = nlohmann::json::array();
-  std::vector<ocl::KernelTiming> sorted;
-  for (auto& [n, k] : kernels) sorted.push_back(k);
-  std::sort(sorted.begin(), sorted.end(), [](auto& a, auto& b) { return a.total_ms > b.total_ms; });
-  for (const auto& k : sorted) kj.push_back({{"name", k.name}, {"count", k.count}, {"total_ms", k.total_ms}});
+  std::vector<std::vector<ocl::KernelTiming>> single_kernels;
+  for (const auto& j : single.jobs) single_kernels.push_back(j.kernels);
+  const nlohmann::json kj = {{"single", kernel_table(single_kernels)}, {"main_queue", kernel_table({profiler.collect()})}};
 
   nlohmann::json stages = {{"single", nlohmann::json::object()}, {"joint", stage_json(joint)}};
   for (size_t i = 0; i < specs.size(); ++i) {
