@@ -16,6 +16,7 @@
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/op_options.hpp"
 #include "handsplat/train/scene.hpp"
 
 namespace handsplat::train {
@@ -53,8 +54,8 @@ Eigen::Vector3d track_vec(const AgentModel& a, int t, int column) {
 class JointJob {
  public:
   JointJob(ocl::Context& ctx, ocl::Queue& q, const std::vector<AgentModel*>& agents, const RunShared& shared)
-      : ctx_(ctx), q_(q), agents_(agents), shared_(shared), cfg_(*shared.config), scene_(ctx, raster_options()),
-        ssim_(ctx), mask_(ctx, mask_options()) {
+      : ctx_(ctx), q_(q), agents_(agents), shared_(shared), cfg_(*shared.config), scene_(ctx, raster_options(*shared.config)),
+        ssim_(ctx), mask_(ctx, mask_options(shared.config->joint.weights)) {
     if (shared.lpips && cfg_.joint.weights.vgg > 0) lpips_.emplace(ctx, q, *shared.lpips);
     for (size_t i = 0; i < agents.size(); ++i) {
       if (agents[i]->is_hand()) {
@@ -120,19 +121,6 @@ class JointJob {
   }
 
  private:
-  ops::RasterOptions raster_options() const {
-    ops::RasterOptions o;
-    o.tile_height = cfg_.tile_height;
-    o.deterministic = cfg_.deterministic;
-    return o;
-  }
-  ops::MaskLossOptions mask_options() const {
-    ops::MaskLossOptions o;
-    o.in_mask_weight = static_cast<float>(cfg_.joint.weights.mask_in);
-    o.background_weight = static_cast<float>(cfg_.joint.weights.mask_background);
-    return o;
-  }
-
   ops::LossReport step(int it) {
     const auto& seq = *shared_.sequence;
     const auto& w = cfg_.joint.weights;

@@ -15,6 +15,7 @@
 #include "handsplat/io/mesh_io.hpp"
 #include "handsplat/io/png_image.hpp"
 #include "handsplat/io/video.hpp"
+#include "handsplat/train/op_options.hpp"
 #include "handsplat/train/scene.hpp"
 #include "handsplat/train/targets.hpp"
 
@@ -25,13 +26,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr float kShC0 = 0.28209479177387814f;
-
-ops::RasterOptions raster_options(const TrainConfig& c) {
-  ops::RasterOptions o;
-  o.tile_height = c.tile_height;
-  o.deterministic = c.deterministic;
-  return o;
-}
 
 std::vector<float> interleave(const std::vector<float>& planar, int channels, size_t pixels) {
   std::vector<float> out(planar.size());

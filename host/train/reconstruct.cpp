@@ -16,6 +16,7 @@
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
 #include "handsplat/train/joint_stage.hpp"
+#include "handsplat/train/op_options.hpp"
 #include "handsplat/train/outputs.hpp"
 #include "handsplat/train/scheduler.hpp"
 
@@ -24,53 +25,6 @@ namespace handsplat::train {
 namespace fs = std::filesystem;
 
 namespace {
-
-ops::AgentConfig agent_config(const AgentsConfig& a, uint64_t seed, int agent, bool hand) {
-  ops::AgentConfig c;
-  c.resolution = a.triplane_resolution;
-  c.channels = a.triplane_channels;
-  c.appearance = a.appearance;
-  c.deformation = a.deformation;
-  c.geometry = a.geometry;
-  c.learn_geometry = a.learn_geometry;
-  c.learn_lbs = hand && a.learn_lbs;
-  c.lbs_temperature = static_cast<float>(a.lbs_temperature);
-  c.opacity = static_cast<float>(a.opacity);
-  c.seed = static_cast<unsigned>(seed * 7919 + agent);
-  return c;
-}
-
-std::vector<AgentSpec> build_specs(const io::Sequence& seq, const eval::HandModels& models, const TrainConfig& cfg) {
-  std::vector<AgentSpec> specs;
-  specs.reserve(seq.agents.size());
-  for (io::Agent which : seq.agents) {
-    AgentSpec s;
-    s.which = which;
-    models::AgentInitOptions init;
-    init.scale_factor = cfg.agents.init_scale_factor;
-    if (which == io::Agent::kObject) {
-      const auto& obj = *seq.initial.object;
-      init.target_count = cfg.agents.object_gaussians;
-      models::AttributedMesh mesh;
-      mesh.vertices = obj.mesh.vertices;
-      mesh.faces = obj.mesh.faces;
-      s.init = models::init_agent(mesh, init);
-      s.object_scale = obj.scale;
-      s.initial = object_track_values(obj);
-    } else {
-      const auto& model = which == io::Agent::kRight ? *models.right : *models.left;
-      s.hand = &model;
-      init.target_count = cfg.agents.hand_gaussians;
-      s.init = models::init_hand_agent(model.data(), init);
-      s.initial = hand_track_values(*seq.initial.hand(which));
-      if (cfg.agents.learn_lbs) s.lbs_targets = ops::lbs_targets(model.data(), s.init.means);
-    }
-    s.config = agent_config(cfg.agents, cfg.seed, static_cast<int>(which), s.is_hand());
-    specs.push_back(std::move(s));
-  }
-  return specs;
-}
-
 
 nlohmann::json metrics_json(const eval::Evaluation& e) {
   nlohmann::json j = eval::to_json(e);

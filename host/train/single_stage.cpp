@@ -18,26 +18,13 @@
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/op_options.hpp"
 
 namespace handsplat::train {
 
 namespace {
 
 constexpr int kStageSingle = 1;
-
-ops::RasterOptions raster_options(const TrainConfig& c) {
-  ops::RasterOptions o;
-  o.tile_height = c.tile_height;
-  o.deterministic = c.deterministic;
-  return o;
-}
-
-ops::MaskLossOptions mask_options(const LossWeights& w) {
-  ops::MaskLossOptions o;
-  o.in_mask_weight = static_cast<float>(w.mask_in);
-  o.background_weight = static_cast<float>(w.mask_background);
-  return o;
-}
 
 class SingleJob {
  public:
