@@ -164,8 +164,9 @@ TrainConfig paper_profile() {
 }
 
 // Sized so the bundled sample (48 frames, 256²) trains on 2 CPU cores in a few minutes and the joint
-// stage still moves the hands visibly: fewer, larger Gaussians, a coarse triplane, higher learning
-// rates to make up for ~70x fewer iterations, and a batch of frames in the cheap joint stage.
+// stage still shows its effect: fewer Gaussians, a coarse triplane, higher learning rates to make up
+// for ~75x fewer iterations, and every frame in each joint iteration (the contact term needs the
+// image evidence of all frames to balance it: with 4 of 48 the hands sank into the object).
 TrainConfig fast_profile() {
   TrainConfig c;
   c.profile = "fast";
@@ -181,6 +182,11 @@ TrainConfig fast_profile() {
   c.joint.iterations = 60;
   c.joint.batch_frames = -1;
   c.joint.lr_transl = 1e-3;
+  // Chosen by measurement on two synthetic sequences (docs/training.md): eq. 8 pulls every Γ onto the
+  // object's and made the one whose hands sink into the object worse (CD_h initial 19.2, joint 31.4
+  // cm²); the released code's squared wrist-to-box-centre term lowered CD_h on both (47.7 -> 16.7,
+  // 19.2 -> 16.9).
+  c.joint.contact = "wrist_to_box_centre";
   c.log_every = 10;
   c.checkpoint_every = 200;
   return c;

@@ -75,11 +75,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   lo.load_ground_truth = o.evaluate;
   const io::Sequence seq = io::load_sequence(o.sequence_dir, lo);
   const bool has_gt = o.evaluate && seq.ground_truth.has_value();
-  eval::HandModels hand_models =
-      eval::load_hand_models(o.models_dir, seq.hand_model, seq.has(io::Agent::kRight), seq.has(io::Agent::kLeft));
-  for (io::Agent side : {io::Agent::kRight, io::Agent::kLeft})
-    if (seq.has(side)) (side == io::Agent::kRight ? *hand_models.right : *hand_models.left)
-                           .set_flat_hand_mean(seq.initial.hand(side)->flat_hand_mean);
+  const eval::HandModels hand_models = hand_models_for(seq, o.models_dir);
   const std::vector<AgentSpec> specs = build_specs(seq, hand_models, cfg);
   progress.message(fmt::format("handsplat reconstruct: {} ({} frames, {}x{}, agents {}) -> {} [profile {}]",
                                o.sequence_dir.string(), seq.num_frames(), seq.intrinsics.width, seq.intrinsics.height,

@@ -20,6 +20,10 @@ ops::MaskLossOptions mask_options(const LossWeights& weights);
 // The decoders of agent number `agent` (io::Agent order); seeded per agent so each starts differently.
 ops::AgentConfig agent_config(const AgentsConfig& agents, uint64_t seed, int agent, bool hand);
 
+// The hand models a sequence's parameters belong to (<models_dir>/<hand_model>_right, _left; only the
+// present hands), each set to its track's flat_hand_mean convention.
+eval::HandModels hand_models_for(const io::Sequence& sequence, const std::filesystem::path& models_dir);
+
 // One AgentSpec per present agent, in io::kAllAgents order: initial Gaussians on the hand model's
 // template or the initial object mesh, LBS targets for hands, the initial per-frame tracks. The
 // specs point at `models`, which must outlive them.
