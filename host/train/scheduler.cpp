@@ -61,6 +61,10 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
   auto run_one = [&](size_t i) {
     try {
       report.jobs[i] = run_single_stage(context_of(i), specs[i], local, checkpoints[i], resume);
+    } catch (const Interrupted&) {
+      // Ctrl-C reaches every job through the watcher; a job stopped by stop_after stops alone, so
+      // each job runs exactly that many iterations whatever the others do.
+      errors[i] = std::current_exception();
     } catch (...) {
       errors[i] = std::current_exception();
       stop.store(true);
@@ -71,7 +75,7 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
     for (size_t i = 0; i < specs.size(); ++i) threads.emplace_back(run_one, i);
     for (auto& t : threads) t.join();
   } else {
-    for (size_t i = 0; i < specs.size() && !stop.load(); ++i) run_one(i);
+    for (size_t i = 0; i < specs.size() && !stop.load() && !(shared.stop && shared.stop->load()); ++i) run_one(i);
   }
   finished.store(true);
   if (watcher.joinable()) watcher.join();

@@ -1,8 +1,8 @@
 // The host-side scheduler of stage 1: one job per agent, each with its own in-order command queue and
 // host thread, all running concurrently (or one after another when config.parallel is false). With
 // config.fission and a device that can be partitioned, the jobs are spread over sub-devices; otherwise
-// they share the main context's device. A failing or interrupted job stops the others at their next
-// iteration (each saves its checkpoint), then the first failure is rethrown.
+// they share the main context's device. A failing job, or Ctrl-C, stops the others at their next
+// iteration (each saves its checkpoint), then the first failure (else the interruption) is rethrown.
 // Partners: host/train/scheduler.cpp, host/train/reconstruct.cpp.
 #pragma once
 
