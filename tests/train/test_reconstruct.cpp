@@ -4,9 +4,13 @@
 // inside the masks, and bad input or a mismatched resume fails before training with a named field.
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
+#include <atomic>
 #include <fstream>
 
 #include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/models/hand_model.hpp"
 #include "handsplat/train/curves.hpp"
 #include "handsplat/train/reconstruct.hpp"
 #include "handsplat/train/run_state.hpp"
@@ -161,6 +165,41 @@ TEST_F(Reconstruct, ResumeRefusesAnotherConfiguration) {
     FAIL() << "expected an error";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("/single/lr_frame"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(Reconstruct, JointStageCanMoveTheGlobalOrientationToo) {
+  auto c = tiny_config();
+  c.joint.learn_global_orient = true;  // the released code's option: Φ through the full decoder backward
+  train::reconstruct(options(dir_->path() / "orient", c));
+  for (const char* hand : {"right", "left"}) {
+    const auto single = io::read_tensor_archive(dir_->path() / "orient" / "checkpoints" / fmt::format("single_{}.bin", hand));
+    const auto joint = io::read_tensor_archive(dir_->path() / "orient" / "checkpoints" / "joint.bin");
+    const auto& a = single.doubles(std::string(hand) + "/track");
+    const auto& b = joint.doubles(std::string(hand) + "/track");
+    ASSERT_EQ(a.size(), b.size());
+    double moved_phi = 0, moved_other = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+      const int col = static_cast<int>(i % models::kNumParams);
+      const double d = std::abs(a[i] - b[i]);
+      if (col < 3) moved_phi += d;
+      else if (col < models::kGammaOffset) moved_other += d;
+    }
+    EXPECT_GT(moved_phi, 0.0) << hand;
+    EXPECT_EQ(moved_other, 0.0) << hand << ": θ and β stay as stage 1 left them";
+  }
+}
+
+TEST(ReconstructInput, StopRequestSavesCheckpointsAndThrows) {
+  TempDir d("stop");
+  std::atomic<bool> stop{true};  // as if Ctrl-C came before the first iteration
+  auto o = options(d.path() / "out", tiny_config());
+  o.stop = &stop;
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  for (const char* agent : {"right", "left", "object"}) {
+    const auto a = io::read_tensor_archive(d.path() / "out" / "checkpoints" / fmt::format("single_{}.bin", agent));
+    EXPECT_EQ(a.meta().value("iteration", -1), 0) << agent;
+    EXPECT_FALSE(a.meta().value("done", true)) << agent;
   }
 }
 
