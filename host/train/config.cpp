@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <stdexcept>
 
@@ -80,7 +81,8 @@ nlohmann::json::json_pointer pointer_of(const std::string& dotted) {
   size_t start = 0;
   while (start <= dotted.size()) {
     const size_t dot = dotted.find('.', start);
-    p += "/" + dotted.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    p.push_back('/');  // (appending "/" + substr trips GCC 12's -Wrestrict false positive)
+    p.append(dotted, start, dot == std::string::npos ? std::string::npos : dot - start);
     if (dot == std::string::npos) break;
     start = dot + 1;
   }
@@ -128,7 +130,13 @@ struct Reader {
     } else if constexpr (std::is_integral_v<T>) {
       if (!v.is_number_integer()) fail("an integer");
       if constexpr (std::is_unsigned_v<T>) {
-        if (v.get<int64_t>() < 0 && !v.is_number_unsigned()) fail("a non-negative integer");
+        if (!v.is_number_unsigned()) fail("a non-negative integer");
+      } else {
+        // A value the field cannot hold must not wrap around silently.
+        const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+                                                 : v.get<int64_t>() >= std::numeric_limits<T>::min() &&
+                                                       v.get<int64_t>() <= std::numeric_limits<T>::max();
+        if (!fits) fail(fmt::format("an integer in [{}, {}]", std::numeric_limits<T>::min(), std::numeric_limits<T>::max()).c_str());
       }
       value = v.get<T>();
     } else {

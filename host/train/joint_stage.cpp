@@ -71,7 +71,6 @@ class JointJob {
       v.adam.m.assign(T3, 0.0);
       v.adam.v.assign(T3, 0.0);
     }
-    build_pose_cache();
     if (object_ >= 0) {
       ops::DeviceGaussians g;
       std::vector<double> identity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
@@ -85,9 +84,14 @@ class JointJob {
     result.series = "joint";
     result.iterations = cfg_.joint.iterations;
     int it = 0;
-    if (resume && std::filesystem::exists(checkpoint)) {
-      bool done = false;
-      it = load(checkpoint, done);
+    std::optional<io::TensorArchive> saved;
+    if (resume && std::filesystem::exists(checkpoint)) saved = io::read_tensor_archive(checkpoint);
+    const bool done = saved && saved->meta().value("done", false);
+    // The cache holds the poses at stage 1's Γ in every run, resumed or not, so the shifted centres
+    // (and the result) are the same bits; it is built before the checkpoint's Γ is loaded.
+    if (!done && cfg_.joint.iterations > 0) build_pose_cache();
+    if (saved) {
+      it = load(*saved, checkpoint);
       shared_.progress->message(fmt::format("[joint] resumed from {} at iteration {}{}", checkpoint.string(), it,
                                             done ? " (stage already complete)" : ""));
       if (done) return result;
@@ -105,7 +109,7 @@ class JointJob {
       result.last_total = report.total();
       const int done_its = it + 1;
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (done_its % cfg_.log_every == 0 || done_its == cfg_.joint.iterations || ran == 1) {
+      if (done_its % cfg_.log_every == 0 || done_its == cfg_.joint.iterations || done_its == 1) {
         CurveRow row{"joint", done_its, shared_.seconds(), {{"total", report.total()}}};
         for (const auto& t : report.terms) row.terms.emplace_back(t.name, t.value);
         if (shared_.curves) shared_.curves->add(row);
@@ -298,8 +302,7 @@ class JointJob {
     io::write_tensor_archive(path, a);
   }
 
-  int load(const std::filesystem::path& path, bool& done) {
-    const auto a = io::read_tensor_archive(path);
+  int load(const io::TensorArchive& a, const std::filesystem::path& path) {
     check_resume_key(a, path, resume_key(cfg_), "joint", "all");
     for (auto* agent : agents_) agent->track.values = a.doubles(agent->name() + "/track", agent->track.values.size());
     for (auto& v : vectors_) {
@@ -307,7 +310,6 @@ class JointJob {
       v.adam.v = a.doubles("adam/" + v.name + "/v", v.adam.v.size());
       v.adam.step = static_cast<int>(a.ints("adam/" + v.name + "/steps", 1)[0]);
     }
-    done = a.meta().value("done", false);
     return a.meta().value("iteration", 0);
   }
 

@@ -177,6 +177,9 @@ double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out
   int psnr_n = 0;
   std::vector<float> gt, mask, u;
   nlohmann::json params = nlohmann::json::array();
+  std::optional<io::ObjectTrack> object_track;
+  for (auto* a : agents)
+    if (!a->is_hand()) object_track = to_object_track(a->track, *seq.initial.object);
   for (int t = 0; t < seq.num_frames(); ++t) {
     const std::string stem = fmt::format("{:06d}", seq.frames[t].source_index);
     scene.forward(q, agents, t, cam, frame);
@@ -225,9 +228,8 @@ double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out
       } else {
         jf["object"] = {{"rotation", vec(r, 3)}, {"translation", vec(r + 3, 3)}, {"scale", a->spec().object_scale}};
         if (oc.meshes) {
-          const auto track = to_object_track(a->track, *seq.initial.object);
           io::TriMesh m = seq.initial.object->mesh;
-          m.vertices = track.posed_vertices(t);
+          m.vertices = object_track->posed_vertices(t);
           io::write_ply_mesh(out / "meshes" / fmt::format("{}_object.ply", stem), m);
         }
       }

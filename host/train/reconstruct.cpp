@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include <fstream>
 #include <memory>
 
 #include "handsplat/cl/context.hpp"
@@ -48,25 +49,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   auto since = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   const TrainConfig& cfg = o.config;
   validate(cfg, "configuration");
-  const fs::path out = o.out_dir;
-  fs::create_directories(out / "checkpoints");
-  const fs::path config_file = out / "config.json";
-  if (o.resume) {
-    if (!fs::exists(config_file))
-      throw std::runtime_error(fmt::format("{}: nothing to resume (no config.json of an earlier run)", config_file.string()));
-    const auto stored = resume_key(load_config(config_file));
-    if (stored != resume_key(cfg)) {
-      const auto diff = nlohmann::json::diff(stored, resume_key(cfg));
-      throw std::runtime_error(fmt::format("{}: the earlier run used another configuration (first difference at '{}'); "
-                                           "resume without --config/--profile to use the stored one",
-                                           config_file.string(), diff.empty() ? "?" : diff[0].value("path", "?")));
-    }
-  }
-  io::write_file_atomically(config_file, to_json(cfg).dump(2) + "\n");
-  Progress progress(out / "train.log", o.quiet);
-  std::vector<std::string> warnings;
-
-  // Input first: every problem is reported before any training starts.
+  // Input first: every problem is reported before anything is trained or written.
   io::SequenceLoadOptions lo;
   lo.first = cfg.first_frame;
   lo.count = cfg.frame_count;
@@ -77,6 +60,59 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   const bool has_gt = o.evaluate && seq.ground_truth.has_value();
   const eval::HandModels hand_models = hand_models_for(seq, o.models_dir);
   const std::vector<AgentSpec> specs = build_specs(seq, hand_models, cfg);
+  auto lpips = io::find_lpips_weights(o.lpips_dir);
+
+  // What the run trains on besides its configuration: a resume must see the same inputs.
+  const nlohmann::json run = {{"sequence", fs::absolute(o.sequence_dir).lexically_normal().string()},
+                              {"frames", [&] {
+                                 std::vector<int> f;
+                                 for (const auto& fr : seq.frames) f.push_back(fr.source_index);
+                                 return f;
+                               }()},
+                              {"hand_model", seq.hand_model},
+                              {"models", fs::absolute(o.models_dir).lexically_normal().string()},
+                              {"lpips", lpips.weights ? nlohmann::json(lpips.source.string()) : nlohmann::json()}};
+  const fs::path out = o.out_dir;
+  const fs::path config_file = out / "config.json", run_file = out / "run.json";
+  bool restart_joint = false;
+  if (o.resume) {
+    if (!fs::exists(config_file) || !fs::exists(run_file))
+      throw std::runtime_error(fmt::format("{}: nothing to resume (no config.json and run.json of an earlier run)", out.string()));
+    const TrainConfig stored = load_config(config_file);
+    auto first_difference = [](const nlohmann::json& a, const nlohmann::json& b) {
+      const auto diff = nlohmann::json::diff(a, b);
+      return diff.empty() ? std::string("?") : diff[0].value("path", std::string("?"));
+    };
+    if (single_stage_key(stored) != single_stage_key(cfg))
+      throw std::runtime_error(fmt::format("{}: the earlier run used another configuration (first difference at '{}'); "
+                                           "resume without --config/--profile to use the stored one",
+                                           config_file.string(), first_difference(single_stage_key(stored), single_stage_key(cfg))));
+    // Only joint.* changed: stage 1 is reused, stage 2 starts again.
+    restart_joint = resume_key(stored) != resume_key(cfg);
+    nlohmann::json stored_run;
+    try {
+      std::ifstream in(run_file);
+      stored_run = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+      throw std::runtime_error(fmt::format("{}: not valid JSON: {}", run_file.string(), e.what()));
+    }
+    if (stored_run != run)
+      throw std::runtime_error(fmt::format("{}: the earlier run had other inputs (first difference at '{}'); resume with "
+                                           "the same sequence, frames, hand models and LPIPS weights",
+                                           run_file.string(), first_difference(stored_run, run)));
+  } else {
+    // A fresh run never picks up another run's state.
+    std::error_code ec;
+    fs::remove_all(out / "checkpoints", ec);
+    fs::remove(out / "curves.csv", ec);
+    fs::remove(out / "train.log", ec);
+  }
+  fs::create_directories(out / "checkpoints");
+  if (restart_joint) fs::remove(out / "checkpoints" / "joint.bin");
+  io::write_file_atomically(config_file, to_json(cfg).dump(2) + "\n");
+  io::write_file_atomically(run_file, run.dump(2) + "\n");
+  Progress progress(out / "train.log", o.quiet);
+  std::vector<std::string> warnings;
   progress.message(fmt::format("handsplat reconstruct: {} ({} frames, {}x{}, agents {}) -> {} [profile {}]",
                                o.sequence_dir.string(), seq.num_frames(), seq.intrinsics.width, seq.intrinsics.height,
                                [&] {
@@ -85,11 +121,11 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
                                  return s;
                                }(),
                                out.string(), cfg.profile));
-  auto lpips = io::find_lpips_weights(o.lpips_dir);
   if (!lpips.weights) {
     warnings.push_back(lpips.warning);
     progress.message("warning: " + lpips.warning);
   }
+  if (restart_joint) progress.message("joint.* differs from the earlier run: stage 1 is reused, stage 2 starts again");
 
   ocl::ContextOptions copts;
   copts.device = o.device;
@@ -155,8 +191,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   SchedulerReport single;
   try {
     single = run_single_jobs(ctx, specs, shared, ckpts, o.resume);
-  } catch (const Interrupted&) {
-    flush_curves();
+  } catch (...) {
+    flush_curves();  // interrupted or failed: the rows logged so far are kept
     throw;
   }
   for (size_t i = 0; i < specs.size(); ++i) agents[i]->load(q, io::read_tensor_archive(ckpts[i]));
@@ -177,8 +213,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   const double joint_start = since();
   try {
     joint = run_joint_stage(ctx, q, ptrs, shared, out / "checkpoints" / "joint.bin", o.resume);
-  } catch (const Interrupted&) {
-    flush_curves();
+  } catch (...) {
+    flush_curves();  // interrupted or failed: the rows logged so far are kept
     throw;
   }
   timings["joint_seconds"] = since() - joint_start;

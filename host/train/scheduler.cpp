@@ -49,6 +49,7 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
   RunShared local = shared;
   local.stop = &stop;
   std::vector<std::exception_ptr> errors(specs.size());
+  std::atomic<bool> failed{false};
   std::thread watcher;
   std::atomic<bool> finished{false};
   if (shared.stop)
@@ -67,15 +68,18 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
       errors[i] = std::current_exception();
     } catch (...) {
       errors[i] = std::current_exception();
+      failed.store(true);
       stop.store(true);
     }
   };
   if (cfg.parallel) {
-    std::vector<std::thread> threads;
+    std::vector<std::jthread> threads;  // joined on scope exit, also if starting one of them throws
     for (size_t i = 0; i < specs.size(); ++i) threads.emplace_back(run_one, i);
     for (auto& t : threads) t.join();
   } else {
-    for (size_t i = 0; i < specs.size() && !stop.load() && !(shared.stop && shared.stop->load()); ++i) run_one(i);
+    // After Ctrl-C the remaining jobs still start: each sees the request at iteration 0, saves its
+    // checkpoint and reports the interruption, so no job is skipped silently.
+    for (size_t i = 0; i < specs.size() && !failed.load(); ++i) run_one(i);
   }
   finished.store(true);
   if (watcher.joinable()) watcher.join();

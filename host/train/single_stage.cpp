@@ -84,7 +84,7 @@ class SingleJob {
       if (ran == 1) result.first_total = total;
       result.last_total = total;
       const int done_its = it + 1;
-      if (done_its % cfg_.log_every == 0 || done_its == cfg_.single.iterations || ran == 1) {
+      if (done_its % cfg_.log_every == 0 || done_its == cfg_.single.iterations || done_its == 1) {
         log(report, done_its, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), ran);
         profiler_.collect();
       }
@@ -142,7 +142,7 @@ class SingleJob {
     report.check_finite();
     for (const auto& tensor : tensors_)
       if (!std::isfinite(sum_.sum_squares(q_, *tensor.grad, 0, tensor.grad->size())))
-        throw std::runtime_error(fmt::format("{}: gradient of '{}' is not finite at iteration {}", series_, tensor.name, it));
+        throw std::runtime_error(fmt::format("{}: gradient of '{}' is not finite (or its squared norm overflows) at iteration {}", series_, tensor.name, it));
     std::vector<double> g_track(model_.track.values.size(), 0.0);
     if (cfg_.single.learn_frame_params) {
       const auto g = model_.frame_gradient(t, model_.grads.transforms, model_.is_hand() ? &jac : nullptr);
