@@ -168,6 +168,38 @@ TEST_F(Reconstruct, ResumeRefusesAnotherConfiguration) {
   }
 }
 
+TEST_F(Reconstruct, ResumeWithOnlyJointChangesReusesStageOne) {
+  const fs::path out = dir_->path() / "joint-only";
+  fs::copy(dir_->path() / "reference", out, fs::copy_options::recursive);
+  auto o = options(out, tiny_config());
+  o.resume = true;
+  o.config.joint.iterations = 4;
+  const auto s = train::reconstruct(o);
+  EXPECT_EQ(s["stages"]["single"]["right"]["iterations_run"], 0);
+  EXPECT_EQ(s["stages"]["joint"]["iterations_run"], 4);  // restarted, not resumed from the old joint.bin
+}
+
+TEST_F(Reconstruct, ResumeRefusesOtherInputs) {
+  const fs::path out = dir_->path() / "other-inputs";
+  fs::copy(dir_->path() / "reference", out, fs::copy_options::recursive);
+  auto o = options(out, tiny_config());
+  o.resume = true;
+  o.config.first_frame = 1;  // a frame selection is part of the configuration...
+  EXPECT_THROW(train::reconstruct(o), std::runtime_error);
+  o.config = tiny_config();
+  o.models_dir = out / "elsewhere";  // ...the hand models folder of run.json
+  fs::create_directories(o.models_dir);
+  fs::copy(source_dir() / "data" / "models", o.models_dir, fs::copy_options::recursive);
+  try {
+    train::reconstruct(o);
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("run.json: the earlier run had other inputs (first difference at '/models')"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST_F(Reconstruct, JointStageCanMoveTheGlobalOrientationToo) {
   auto c = tiny_config();
   c.joint.learn_global_orient = true;  // the released code's option: Φ through the full decoder backward
