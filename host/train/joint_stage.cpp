@@ -132,9 +132,11 @@ class JointJob {
     for (auto& v : vectors_) v.grad.assign(static_cast<size_t>(T) * 3, 0.0);
     double ssim = 0, vgg = 0, mask = 0;
     const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
+    std::vector<int> batch;
     for (int slot = 0; slot < B; ++slot) {
       // Every frame once in order (full batch), or B sampled frames.
       const int t = cfg_.joint.batch_frames < 0 ? slot : sample_frame(cfg_.seed, kStageJoint, 0, it, slot, T);
+      batch.push_back(t);
       shared_.targets->upload(ctx_, q_, t, std::nullopt, targets_);
       std::vector<models::HandJacobians> jacs;
       if (!cache_.empty()) {
@@ -178,7 +180,7 @@ class JointJob {
     report.add("ssim", ssim / B, w.ssim);
     if (lpips_) report.add("vgg", vgg / B, w.vgg);
     report.add("mask", mask / B, 1.0);
-    if (object_ >= 0 && cfg_.joint.contact_weight > 0) report.add("contact", contact(), 1.0);
+    if (object_ >= 0 && cfg_.joint.contact_weight > 0) report.add("contact", contact(batch), 1.0);
     report.check_finite();
     for (auto& v : vectors_)
       for (size_t i = 0; i < v.grad.size(); ++i)
@@ -223,10 +225,12 @@ class JointJob {
     scene_.set_combined(q_, g);
   }
 
-  // L_contact over every frame (weighted value, λ8 included); its gradient goes into the Γ vectors.
-  double contact() {
-    const auto& seq = *shared_.sequence;
-    const int T = seq.num_frames();
+  // L_contact over the frames of the batch (weighted value, λ8 included); its gradient goes into their Γ.
+  // Eq. 8 sums over every frame; taking the same frames as the image terms keeps each frame's balance
+  // between the two whatever the batch size (with every contact gradient but few image gradients per
+  // step, the contact term wins and drags the hands into the object).
+  double contact(const std::vector<int>& frames) {
+    const int T = static_cast<int>(frames.size());
     const AgentModel& obj = *agents_[object_];
     ops::ContactInput in;
     ops::ContactOptions opt;
@@ -234,7 +238,7 @@ class JointJob {
     AgentModel* side[2] = {find(io::Agent::kLeft), find(io::Agent::kRight)};
     const bool box = cfg_.joint.contact == "wrist_to_box_centre";
     opt.variant = box ? ops::ContactVariant::kWristToBoxCentre : ops::ContactVariant::kTranslation;
-    for (int t = 0; t < T; ++t) {
+    for (const int t : frames) {
       const Eigen::Vector3d ot = track_vec(obj, t, 3);
       if (!box) {
         in.object_transl.push_back(ot);
@@ -272,8 +276,8 @@ class JointJob {
       if (v.column != kGamma) continue;  // the wrist does not move with Φ (it rotates about J_0)
       const bool left = v.hand == side[0];
       const auto& g = box ? (left ? r.left_wrist : r.right_wrist) : (left ? r.left_transl : r.right_transl);
-      for (int t = 0; t < T; ++t)
-        for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(t) * 3 + c] += g[t][c];
+      for (int i = 0; i < T; ++i)
+        for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(frames[i]) * 3 + c] += g[i][c];
     }
     return r.value;
   }
