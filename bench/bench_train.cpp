@@ -262,7 +262,7 @@ void BM_SingleJobs(benchmark::State& state, int size) {
 }
 
 // Stage 2 on untrained agents built in one context (the timing does not depend on what stage 1 learnt):
-// every frame rendered per iteration (fast: batch_frames = -1), hands' Γ only, fresh checkpoint each time.
+// the fast profile's frames per iteration (batch_frames; -1 = every frame), hands' Γ only, fresh checkpoint each time.
 void BM_JointStage(benchmark::State& state, int size) {
   TrainSetup& s = setup(size);
   s.config.joint.iterations = joint_iterations();

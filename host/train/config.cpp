@@ -173,8 +173,7 @@ TrainConfig paper_profile() {
 
 // Sized so the bundled sample (48 frames, 256²) trains on 2 CPU cores in a few minutes and the joint
 // stage still shows its effect: fewer Gaussians, a coarse triplane, higher learning rates to make up
-// for ~75x fewer iterations, and every frame in each joint iteration (the contact term needs the
-// image evidence of all frames to balance it: with 4 of 48 the hands sank into the object).
+// for ~75x fewer iterations, and small frame batches in the cheap joint stage.
 TrainConfig fast_profile() {
   TrainConfig c;
   c.profile = "fast";
@@ -187,8 +186,10 @@ TrainConfig fast_profile() {
   c.single.lr_means_final = 1.6e-5;
   c.single.lr_network = 1e-3;
   c.single.lr_frame = 1e-3;
-  c.joint.iterations = 60;
-  c.joint.batch_frames = -1;
+  // 720 steps of 4 frames cost what 60 steps over all 48 do, and the extra steps lowered CD_h further
+  // (bundled sample 15.0 -> 8.3 cm², bottle seed 7 16.9 -> 18.2: 31.9 -> 26.5 cm² summed).
+  c.joint.iterations = 720;
+  c.joint.batch_frames = 4;
   c.joint.lr_transl = 1e-3;
   // Chosen by measurement on two synthetic sequences (docs/training.md): eq. 8 pulls every Γ onto the
   // object's and made the one whose hands sink into the object worse (CD_h initial 19.2, joint 31.4

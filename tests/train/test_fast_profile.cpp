@@ -1,6 +1,6 @@
 // The README's main job: `fast` profile on the bundled sample (48 frames, 256²), every output.
 // Stated bounds (measured 2026-12-14 on the 2-core PoCL machine: PSNR inside the masks 11.5 dB
-// initial -> 12.8 after stage 1 -> 14.6 after stage 2; CD_h 47.7 -> 44.7 -> 15.0 cm²):
+// initial -> 12.7 after stage 1 -> 13.9 after stage 2; CD_h 47.7 -> 42.2 -> 8.0 cm²):
 //   stage-1 losses fall (mean of the last five logged totals below the first five), the PSNR inside
 //   the masks ends at least 1.5 dB above the initial one, and the joint stage ends with CD_h at most
 //   half the initial estimate's.
