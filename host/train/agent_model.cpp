@@ -135,13 +135,12 @@ void AgentModel::load(ocl::Queue& q, const io::TensorArchive& archive) {
   track.values = archive.doubles(name() + "/track", track.values.size());
 }
 
-raster::Gaussians AgentModel::canonical_gaussians(ocl::Context& ctx, ocl::Queue& q) {
+raster::Gaussians AgentModel::canonical_gaussians(ocl::Queue& q) {
   const int K = net.joints();
   std::vector<double> identity;
   for (int k = 0; k < K; ++k) identity.insert(identity.end(), {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0});
   ops::DeviceGaussians g;
   net.forward(q, identity, g);
-  (void)ctx;
   return g.download(q);
 }
 

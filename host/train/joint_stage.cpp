@@ -71,12 +71,7 @@ class JointJob {
       v.adam.m.assign(T3, 0.0);
       v.adam.v.assign(T3, 0.0);
     }
-    if (object_ >= 0) {
-      ops::DeviceGaussians g;
-      std::vector<double> identity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
-      agents[object_]->net.forward(q, identity, g);
-      object_canonical_ = g.means.read(q);
-    }
+    if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {

@@ -200,7 +200,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   psnr["single"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
   auto object_points = [&] {
     for (auto* a : ptrs)
-      if (!a->is_hand()) return a->canonical_gaussians(ctx, q).means;
+      if (!a->is_hand()) return a->canonical_gaussians(q).means;
     return std::vector<float>();
   };
   if (has_object) {
@@ -222,7 +222,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   // Outputs.
   const double out_start = since();
   fs::create_directories(out / "gaussians");
-  for (auto* a : ptrs) write_canonical_ply(out / "gaussians" / (a->name() + ".ply"), a->canonical_gaussians(ctx, q));
+  for (auto* a : ptrs) write_canonical_ply(out / "gaussians" / (a->name() + ".ply"), a->canonical_gaussians(q));
   if (has_object) {
     write_prediction_folder(out, seq, tracks_of(seq, ptrs, object_points()));
     evaluate_stage("joint", out);

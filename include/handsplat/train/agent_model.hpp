@@ -80,7 +80,7 @@ class AgentModel {
   void load(ocl::Queue& q, const io::TensorArchive& archive);
 
   // The canonical Gaussians (identity pose: rest hand, object frame before its scale), colour RGB.
-  raster::Gaussians canonical_gaussians(ocl::Context& ctx, ocl::Queue& q);
+  raster::Gaussians canonical_gaussians(ocl::Queue& q);
 
   ops::Agent net;
   ops::AgentGrads grads;
