@@ -26,6 +26,7 @@
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/joint_stage.hpp"
 #include "handsplat/train/op_options.hpp"
+#include "handsplat/train/reconstruct.hpp"
 #include "handsplat/train/run_state.hpp"
 #include "handsplat/train/scheduler.hpp"
 #include "handsplat/train/single_stage.hpp"
@@ -297,6 +298,35 @@ void BM_JointStage(benchmark::State& state, int size) {
 }
 
 }  // namespace
+// The README's main job as a user runs it: `fast` profile on the bundled sample, every output, evaluation
+// included. Smoke mode cuts it to 4 frames and a few iterations so the wiring is still exercised.
+void BM_FastProfile(benchmark::State& state) {
+  train::ReconstructOptions o;
+  o.sequence_dir = source_dir() / "data" / "sample";
+  o.models_dir = source_dir() / "data" / "models";
+  o.out_dir = temp_root() / "fast_profile";
+  o.config = train::profile_config("fast");
+  o.quiet = true;
+  if (smoke()) {
+    o.config.frame_count = 4;
+    o.config.single.iterations = 2;
+    o.config.joint.iterations = 2;
+  }
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const nlohmann::json s = train::reconstruct(o);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.SetIterationTime(wall);
+    state.counters["wall_s"] = wall;
+    state.counters["single_s"] = s["timings"]["single_seconds"].get<double>();
+    state.counters["joint_s"] = s["timings"]["joint_seconds"].get<double>();
+    state.counters["cd_h_initial"] = s["metrics"]["initial"]["cd_h"].get<double>();
+    state.counters["cd_h_joint"] = s["metrics"]["joint"]["cd_h"].get<double>();
+    state.counters["psnr_joint_db"] = s["psnr_masked_db"]["joint"].get<double>();
+  }
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+
 }  // namespace handsplat::bench
 
 // Registered size by size, so every 256² case runs (and reads the peak RSS) before the first 512² one.
@@ -334,6 +364,7 @@ int main(int argc, char** argv) {
     add("BM_SingleJobs" + tail, [size](benchmark::State& st) { b::BM_SingleJobs(st, size); });
     add("BM_JointStage" + tail, [size](benchmark::State& st) { b::BM_JointStage(st, size); });
   }
+  add("BM_FastProfile/sample", [](benchmark::State& st) { b::BM_FastProfile(st); });
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   return failed ? 1 : 0;
