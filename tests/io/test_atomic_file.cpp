@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -21,25 +22,15 @@ namespace fs = std::filesystem;
 
 class AtomicFileTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_atomic_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
-  std::vector<std::string> entries() const {
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(dir_)) names.push_back(e.path().filename().string());
-    return names;
-  }
+  std::vector<std::string> entries() const { return tmp_.entries(); }
   static std::string read(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
     return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   }
 
-  fs::path dir_;
+  test::TempDir tmp_ = test::TempDir::for_current_test("atomic");
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(AtomicFileTest, WritesBytesVerbatimAndLeavesOnlyTheTarget) {

@@ -2,7 +2,6 @@
 // RGB order and approximate colours), replacement of an existing file, the `false` path leaving no temporary,
 // and the argument errors.
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <array>
 #include <cmath>
@@ -15,6 +14,7 @@
 #include <vector>
 
 #include "handsplat/io/video.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -40,19 +40,8 @@ std::vector<cv::Mat> colour_frames() {
 
 class VideoTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_video_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
-  std::vector<std::string> entries() const {
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(dir_)) names.push_back(e.path().filename().string());
-    return names;
-  }
+  std::vector<std::string> entries() const { return tmp_.entries(); }
 
   // Reads every frame back and compares its mean colour (converted to RGB) with kColours.
   static void expect_colour_frames(const fs::path& path) {
@@ -74,7 +63,8 @@ class VideoTest : public ::testing::Test {
     }
   }
 
-  fs::path dir_;
+  test::TempDir tmp_ = test::TempDir::for_current_test("video");
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(VideoTest, AviReadsBackWithFrameCountAndColours) {

@@ -7,11 +7,11 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
-#include <unistd.h>
 
 #include "handsplat/io/npy.hpp"
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 
@@ -21,18 +21,7 @@ using handsplat::test::random_hand_data;
 using handsplat::test::random_params;
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& tag) {
-    path = fs::temp_directory_path() / ("handsplat_test_" + tag + "_" + std::to_string(::getpid()));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
+using handsplat::test::TempDir;
 
 std::string error_of(const std::function<void()>& f) {
   try {
@@ -352,19 +341,19 @@ TEST(HandModelIo, SaveLoadRoundTrip) {
   d.name = "roundtrip";
   d.side = HandSide::kLeft;
   const HandModel m(d);
-  m.save(dir.path / "f64", true);
-  m.save(dir.path / "f32");
-  const HandModel a = HandModel::load(dir.path / "f64");
+  m.save(dir.path() / "f64", true);
+  m.save(dir.path() / "f32");
+  const HandModel a = HandModel::load(dir.path() / "f64");
   EXPECT_EQ(a.data().name, "roundtrip");
   EXPECT_FALSE(a.is_right());
   EXPECT_EQ(a.data().v_template, d.v_template);
   EXPECT_EQ(a.data().posedirs, d.posedirs);
   EXPECT_EQ(a.data().faces, d.faces);
   EXPECT_EQ(a.data().fingertip_ids, d.fingertip_ids);
-  const HandModel b = HandModel::load(dir.path / "f32");
+  const HandModel b = HandModel::load(dir.path() / "f32");
   EXPECT_LT((b.data().shapedirs - d.shapedirs).cwiseAbs().maxCoeff(), 1e-8);
   EXPECT_LT((b.data().hands_mean - d.hands_mean).cwiseAbs().maxCoeff(), 1e-7);
-  const auto arr = handsplat::io::read_npy(dir.path / "f32" / "shapedirs.npy");
+  const auto arr = handsplat::io::read_npy(dir.path() / "f32" / "shapedirs.npy");
   EXPECT_EQ(arr.shape, (std::vector<int64_t>{20, 3, 10}));
   EXPECT_EQ(arr.dtype, handsplat::io::NpyDtype::kFloat32);
 }
@@ -373,11 +362,11 @@ TEST(HandModelIo, LoadErrorsNameTheFile) {
   TempDir dir("hand_errors");
   const HandModel m(random_hand_data(20, 8));
   auto fresh = [&](const std::string& name) {
-    const fs::path p = dir.path / name;
+    const fs::path p = dir.path() / name;
     m.save(p);
     return p;
   };
-  std::string e = error_of([&] { HandModel::load(dir.path / "nowhere"); });
+  std::string e = error_of([&] { HandModel::load(dir.path() / "nowhere"); });
   EXPECT_NE(e.find("nowhere/model.json"), std::string::npos) << e;
 
   fs::path p = fresh("missing");

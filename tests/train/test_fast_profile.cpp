@@ -10,6 +10,7 @@
 #include "handsplat/train/curves.hpp"
 #include "handsplat/train/reconstruct.hpp"
 #include "support/source_dir.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::test {
 namespace {

@@ -15,6 +15,7 @@
 #include "handsplat/train/reconstruct.hpp"
 #include "handsplat/train/run_state.hpp"
 #include "support/source_dir.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::test {
 namespace {
