@@ -75,9 +75,6 @@ class JointJob {
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
-    StageResult result;
-    result.series = "joint";
-    result.iterations = cfg_.joint.iterations;
     int it = 0;
     std::optional<io::TensorArchive> saved;
     if (resume && std::filesystem::exists(checkpoint)) saved = io::read_tensor_archive(checkpoint);
@@ -89,34 +86,11 @@ class JointJob {
       it = load(*saved, checkpoint);
       shared_.progress->message(fmt::format("[joint] resumed from {} at iteration {}{}", checkpoint.string(), it,
                                             done ? " (stage already complete)" : ""));
-      if (done) return result;
+      if (done) return {"joint", cfg_.joint.iterations};
     }
-    const auto t0 = std::chrono::steady_clock::now();
-    int ran = 0;
-    for (; it < cfg_.joint.iterations; ++it) {
-      if ((shared_.stop && shared_.stop->load()) || (shared_.stop_after >= 0 && ran >= shared_.stop_after)) {
-        save(checkpoint, it, false);
-        throw Interrupted(fmt::format("joint stage stopped at iteration {}; checkpoint {}", it, checkpoint.string()));
-      }
-      const auto report = step(it);
-      ++ran;
-      if (ran == 1) result.first_total = report.total();
-      result.last_total = report.total();
-      const int done_its = it + 1;
-      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (done_its % cfg_.log_every == 0 || done_its == cfg_.joint.iterations || done_its == 1) {
-        CurveRow row{"joint", done_its, shared_.seconds(), {{"total", report.total()}}};
-        for (const auto& t : report.terms) row.terms.emplace_back(t.name, t.value);
-        if (shared_.curves) shared_.curves->add(row);
-        shared_.progress->iteration("joint", done_its, cfg_.joint.iterations, report, secs * done_its / ran);
-        if (q_.profiler()) q_.profiler()->collect();
-      }
-      if (done_its % cfg_.checkpoint_every == 0 && done_its < cfg_.joint.iterations) save(checkpoint, done_its, false);
-    }
-    save(checkpoint, cfg_.joint.iterations, true);
-    result.iterations_run = ran;
-    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return result;
+    return run_stage_loop(
+        shared_, "joint", it, cfg_.joint.iterations, q_.profiler(), [&](int i) { return step(i); },
+        [&](int next, bool done_now) { save(checkpoint, next, done_now); }, checkpoint);
   }
 
  private:

@@ -53,6 +53,43 @@ void Progress::iteration(const std::string& series, int iteration, int total, co
   }
 }
 
+StageResult run_stage_loop(const RunShared& shared, const std::string& series, int first, int iterations,
+                           ocl::Profiler* profiler, const std::function<ops::LossReport(int)>& step,
+                           const std::function<void(int, bool)>& save, const std::filesystem::path& checkpoint) {
+  const TrainConfig& cfg = *shared.config;
+  StageResult result;
+  result.series = series;
+  result.iterations = iterations;
+  const auto t0 = std::chrono::steady_clock::now();
+  int ran = 0;
+  for (int it = first; it < iterations; ++it) {
+    if ((shared.stop && shared.stop->load()) || (shared.stop_after >= 0 && ran >= shared.stop_after)) {
+      save(it, false);
+      throw Interrupted(fmt::format("{} stopped at iteration {}; checkpoint {}", series, it, checkpoint.string()));
+    }
+    const ops::LossReport report = step(it);
+    ++ran;
+    if (ran == 1) result.first_total = report.total();
+    result.last_total = report.total();
+    const int done = it + 1;
+    if (done % cfg.log_every == 0 || done == iterations || done == 1) {
+      CurveRow row{series, done, shared.seconds(), {{"total", report.total()}}};
+      for (const auto& t : report.terms) row.terms.emplace_back(t.name, t.value);
+      if (shared.curves) shared.curves->add(row);
+      // The rate from this process's iterations, so a resumed run's ETA is honest.
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      shared.progress->iteration(series, done, iterations, report, secs * done / ran);
+      if (profiler) profiler->collect();
+    }
+    if (done % cfg.checkpoint_every == 0 && done < iterations) save(done, false);
+  }
+  save(iterations, true);
+  result.iterations_run = ran;
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (profiler) result.kernels = profiler->collect();
+  return result;
+}
+
 int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, int frames) {
   uint64_t z = seed * 0x9E3779B97F4A7C15ull ^ (static_cast<uint64_t>(stage) << 56) ^
                (static_cast<uint64_t>(agent) << 48) ^ (static_cast<uint64_t>(slot) << 32) ^

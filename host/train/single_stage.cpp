@@ -60,41 +60,17 @@ class SingleJob {
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
-    StageResult result;
-    result.series = series_;
-    result.iterations = cfg_.single.iterations;
     int it = 0;
     if (resume && std::filesystem::exists(checkpoint)) {
       bool done = false;
       it = load(checkpoint, done);
       shared_.progress->message(fmt::format("[{}] resumed from {} at iteration {}{}", series_, checkpoint.string(), it,
                                             done ? " (stage already complete)" : ""));
-      if (done) return result;
+      if (done) return {series_, cfg_.single.iterations};
     }
-    const auto t0 = std::chrono::steady_clock::now();
-    int ran = 0;
-    for (; it < cfg_.single.iterations; ++it) {
-      if ((shared_.stop && shared_.stop->load()) || (shared_.stop_after >= 0 && ran >= shared_.stop_after)) {
-        save(checkpoint, it, false);
-        throw Interrupted(fmt::format("{} stopped at iteration {}; checkpoint {}", series_, it, checkpoint.string()));
-      }
-      const ops::LossReport report = step(it);
-      ++ran;
-      const double total = report.total();
-      if (ran == 1) result.first_total = total;
-      result.last_total = total;
-      const int done_its = it + 1;
-      if (done_its % cfg_.log_every == 0 || done_its == cfg_.single.iterations || done_its == 1) {
-        log(report, done_its, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), ran);
-        profiler_.collect();
-      }
-      if (done_its % cfg_.checkpoint_every == 0 && done_its < cfg_.single.iterations) save(checkpoint, done_its, false);
-    }
-    save(checkpoint, cfg_.single.iterations, true);
-    result.iterations_run = ran;
-    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    result.kernels = profiler_.collect();
-    return result;
+    return run_stage_loop(
+        shared_, series_, it, cfg_.single.iterations, &profiler_, [&](int i) { return step(i); },
+        [&](int next, bool done) { save(checkpoint, next, done); }, checkpoint);
   }
 
  private:
@@ -160,19 +136,6 @@ class SingleJob {
     }
     if (cfg_.single.learn_frame_params) ref::adam_step(model_.track.values, g_track, track_adam_, cfg_.single.lr_frame);
     return report;
-  }
-
-  void log(const ops::LossReport& report, int done_its, double seconds, int ran) {
-    CurveRow row;
-    row.series = series_;
-    row.iteration = done_its;
-    row.seconds = shared_.seconds();
-    row.terms.emplace_back("total", report.total());
-    for (const auto& t : report.terms) row.terms.emplace_back(t.name, t.value);
-    if (shared_.curves) shared_.curves->add(row);
-    // Rate from this process's iterations so a resumed run's ETA is honest.
-    const double rate_seconds = ran > 0 ? seconds * done_its / ran : seconds;
-    shared_.progress->iteration(series_, done_its, cfg_.single.iterations, report, rate_seconds);
   }
 
   void save(const std::filesystem::path& path, int next_iteration, bool done) {

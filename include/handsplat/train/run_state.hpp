@@ -9,11 +9,13 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <stdexcept>
 #include <string>
 
+#include "handsplat/cl/profiler.hpp"
 #include "handsplat/io/sequence.hpp"
 #include "handsplat/ops/loss/loss_report.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
@@ -61,6 +63,24 @@ struct RunShared {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
 };
+
+struct StageResult {
+  std::string series;        // "single/right", "joint"
+  int iterations = 0;        // of the stage
+  int iterations_run = 0;    // in this process (fewer after a resume)
+  double seconds = 0.0;      // wall time of this process's iterations
+  double first_total = 0.0, last_total = 0.0;  // total loss of the first and last iteration run
+  std::vector<ocl::KernelTiming> kernels;      // device time per kernel of this job
+};
+
+// The iteration loop both stages share, over [first, iterations): a stop request (Ctrl-C or
+// stop_after) calls save(it, false) and throws Interrupted; the first, the last and every log_every-th
+// iteration add a curve row and a progress line; every checkpoint_every-th calls save(done, false); the
+// end calls save(iterations, true). step(it) runs one iteration. With a profiler its events are
+// drained at each log point and its totals end in the result.
+StageResult run_stage_loop(const RunShared& shared, const std::string& series, int first, int iterations,
+                           ocl::Profiler* profiler, const std::function<ops::LossReport(int)>& step,
+                           const std::function<void(int, bool)>& save, const std::filesystem::path& checkpoint);
 
 // The frame of (stage, agent, iteration, slot): a counter-based hash (splitmix64) of the run seed, so
 // the choice never depends on which job ran first or on whether the run was resumed.

@@ -15,15 +15,6 @@
 
 namespace handsplat::train {
 
-struct StageResult {
-  std::string series;        // "single/right", "joint"
-  int iterations = 0;        // of the stage
-  int iterations_run = 0;    // in this process (fewer after a resume)
-  double seconds = 0.0;      // wall time of this process's iterations
-  double first_total = 0.0, last_total = 0.0;  // total loss of the first and last iteration run
-  std::vector<ocl::KernelTiming> kernels;      // device time per kernel of this job
-};
-
 // Trains spec's agent from its initialisation, or from `checkpoint` when resume and the file exists,
 // writing `checkpoint` atomically every config.checkpoint_every iterations, at the end and when
 // stopped (then throws Interrupted). The trained state ends in the checkpoint file, which the joint
