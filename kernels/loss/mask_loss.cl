@@ -1,8 +1,10 @@
 // The mask loss of seed paper eq. 5 per element, in float16 row lanes:
-//   in-mask term  m(p) · |pred − gt|  (or (pred − gt)² with L2),   background term (1 − u(p)) · pred,
-// u the union of every agent's mask; both terms are written per element for the deterministic sum
-// (kernels/optim/reduce.cl) and their weighted derivative is added into the gradient image.
-// Also mask_union (u = max over the agents' masks). Partners: host/ops/loss/mask_loss.cpp,
+//   in-mask term  m(p) · |pred − gt|  (or (pred − gt)² with L2),   background term (1 − u(p)) · |pred − b_c|,
+// u the union of every agent's mask, b the colour the render was composited over (black in the
+// paper's wording, a random colour per iteration in the released code's practice); both terms are
+// written per element for the deterministic sum (kernels/optim/reduce.cl) and their weighted
+// derivative is added into the gradient image. Also mask_union (u = max over the agents' masks) and
+// mask_composite (m·x + (1 − m)·b, what the released code feeds SSIM) with its vjp. Partners: host/ops/loss/mask_loss.cpp,
 // host/ref/loss/losses.cpp (reference), tests/ops/test_loss_mask.cpp.
 #include "common/defs.clh"
 
@@ -23,8 +25,13 @@ void store_lanes(const float16 v, __global float* row, const int x0, const int w
   for (int i = 0; x0 + i < width; ++i) row[x0 + i] = t[i];
 }
 
-// global (ceil(W/16), H, C). w_in and w_bg are the terms' weights divided by C·H·W (the means).
+float channel_of(const int c, const float b0, const float b1, const float b2) { return c == 0 ? b0 : (c == 1 ? b1 : b2); }
+
+// global (ceil(W/16), H, C). w_in and w_bg are the terms' weights times their normalisers (1/(C·H·W)
+// for means over the image, 1/area for the released code's); b0..b2 the background colour (channel
+// c >= 2 takes b2).
 __kernel void mask_loss(const int width, const int height, const int l2, const float w_in, const float w_bg,
+                        const float b0, const float b1, const float b2,
                         __global const float* pred,   // [C, H, W]
                         __global const float* gt,     // [C, H, W]
                         __global const float* mask,   // [H, W] this agent's mask m
@@ -37,12 +44,40 @@ __kernel void mask_loss(const int width, const int height, const int l2, const f
   const size_t row = (size_t)c * plane + (size_t)y * width, mrow = (size_t)y * width;
   const float16 p = load_lanes(pred + row, x0, width), d = p - load_lanes(gt + row, x0, width);
   const float16 m = load_lanes(mask + mrow, x0, width), bg = 1.0f - load_lanes(umask + mrow, x0, width);
-  // sign(0) = 0: the L1 subgradient chosen at a tie.
+  const float16 e = p - channel_of(c, b0, b1, b2);
+  // sign(0) = 0: the L1 subgradient chosen at a tie (also where nothing covers a pixel over b).
   const float16 in_term = l2 ? m * d * d : m * fabs(d);
   const float16 v_in = l2 ? 2.0f * m * d : m * sign(d);
   store_lanes(in_term, terms + row, x0, width);
-  store_lanes(bg * p, terms + cp + row, x0, width);
-  store_lanes(load_lanes(grad + row, x0, width) + w_in * v_in + w_bg * bg, grad + row, x0, width);
+  store_lanes(bg * fabs(e), terms + cp + row, x0, width);
+  store_lanes(load_lanes(grad + row, x0, width) + w_in * v_in + w_bg * bg * sign(e), grad + row, x0, width);
+}
+
+// out = m·x + (1 − m)·b_c: the image as the released code compares it, the agent inside its mask and
+// the background colour elsewhere. global (ceil(W/16), H, C).
+__kernel void mask_composite(const int width, const int height, const float b0, const float b1, const float b2,
+                             __global const float* x,     // [C, H, W]
+                             __global const float* mask,  // [H, W]
+                             __global float* out) {       // [C, H, W]
+  const int x0 = get_global_id(0) * 16, y = get_global_id(1), c = get_global_id(2);
+  if (x0 >= width) return;
+  const size_t plane = (size_t)width * height;
+  const size_t row = (size_t)c * plane + (size_t)y * width, mrow = (size_t)y * width;
+  const float16 m = load_lanes(mask + mrow, x0, width);
+  store_lanes(m * load_lanes(x + row, x0, width) + (1.0f - m) * channel_of(c, b0, b1, b2), out + row, x0, width);
+}
+
+// v_x += m · v_out, the vjp of mask_composite. global (ceil(W/16), H, C).
+__kernel void mask_composite_vjp(const int width, const int height,
+                                 __global const float* v_out,  // [C, H, W]
+                                 __global const float* mask,   // [H, W]
+                                 __global float* v_x) {        // [C, H, W] accumulated
+  const int x0 = get_global_id(0) * 16, y = get_global_id(1), c = get_global_id(2);
+  if (x0 >= width) return;
+  const size_t plane = (size_t)width * height;
+  const size_t row = (size_t)c * plane + (size_t)y * width, mrow = (size_t)y * width;
+  const float16 m = load_lanes(mask + mrow, x0, width);
+  store_lanes(load_lanes(v_x + row, x0, width) + m * load_lanes(v_out + row, x0, width), v_x + row, x0, width);
 }
 
 // out[p] = max_k masks[k, p], sixteen pixels per work-item.

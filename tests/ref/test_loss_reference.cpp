@@ -120,6 +120,39 @@ TEST(LossReference, MaskLossGradientMatchesFiniteDifferences) {
   }
 }
 
+TEST(LossReference, MaskLossOverAColourAndPerAreaHandValues) {
+  // Two channels, 2 pixels: pixel 0 in the mask, pixel 1 background; composited over b = (0.5, 0.75).
+  // Background term: |0.25 − 0.5| + |1.0 − 0.75| over one background pixel; in-mask |0.5 − 0.25| + |0 − 0.5|.
+  const std::vector<double> pred{0.5, 0.25, 0.0, 1.0}, gt{0.25, 0.0, 0.5, 0.0}, m{1, 0}, u{1, 0}, b{0.5, 0.75};
+  const auto r = mask_loss(pred, gt, m, u, 2, 1, 2, false, 1.3, 10.0, 1.0 / 1, 1.0 / 1, b);
+  EXPECT_DOUBLE_EQ(r.in_mask, 0.75);
+  EXPECT_DOUBLE_EQ(r.background, 0.5);
+  EXPECT_DOUBLE_EQ(r.total, 1.3 * 0.75 + 10 * 0.5);
+  EXPECT_DOUBLE_EQ(r.grad[0], 1.3);    // pred above gt
+  EXPECT_DOUBLE_EQ(r.grad[1], -10.0);  // background pixel below b_0
+  EXPECT_DOUBLE_EQ(r.grad[2], -1.3);
+  EXPECT_DOUBLE_EQ(r.grad[3], 10.0);
+  const auto c = mask_composite(pred, m, 2, b);
+  EXPECT_EQ(c, (std::vector<double>{0.5, 0.5, 0.0, 0.75}));
+}
+
+TEST(LossReference, MaskLossOverAColourMatchesFiniteDifferences) {
+  const int C = 3, H = 5, W = 7;
+  const size_t P = H * W;
+  const std::vector<double> b{0.3, 0.6, 0.9};
+  auto x = uniform(C * P, 17), y = uniform(C * P, 18);
+  for (size_t i = 0; i < x.size(); ++i)  // keep away from both L1 kinks
+    while (std::abs(x[i] - y[i]) < 1e-3 || std::abs(x[i] - b[i / P]) < 1e-3) x[i] += 0.01;
+  const auto m = binary_mask(P, 19, 0.4), u = binary_mask(P, 20, 0.7);
+  double area = 0, bg = 0;
+  for (size_t p = 0; p < P; ++p) area += m[p], bg += 1 - u[p];
+  const auto f = [&](const std::vector<double>& xx) {
+    return mask_loss(xx, y, m, u, C, H, W, false, 1.3, 10.0, 1 / area, 1 / bg, b);
+  };
+  expect_fd([&](const std::vector<double>& xx) { return f(xx).total; }, x, f(x).grad, 1e-7, 1e-8, 1e-6,
+            "mask-over-colour grad");
+}
+
 TEST(LossReference, LbsLossGradientMatchesFiniteDifferences) {
   const auto w = uniform(3 * 16, 11), t = uniform(3 * 16, 12);
   const auto r = lbs_loss(w, t);

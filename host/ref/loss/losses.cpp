@@ -3,6 +3,7 @@
 // elementwise and per-Gaussian terms. Partners: kernels/loss/*.cl, tests/ref/test_loss_reference.cpp.
 #include "handsplat/ref/loss/losses.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <stdexcept>
@@ -97,24 +98,40 @@ LossGrad ssim_loss(const std::vector<double>& pred, const std::vector<double>& g
 
 MaskLossD mask_loss(const std::vector<double>& pred, const std::vector<double>& gt, const std::vector<double>& mask,
                     const std::vector<double>& union_mask, int channels, int height, int width, bool l2, double w_in,
-                    double w_bg) {
+                    double w_bg, double n_in, double n_bg, const std::vector<double>& background) {
   const size_t P = static_cast<size_t>(height) * width, N = P * channels;
   if (pred.size() != N || gt.size() != N || mask.size() != P || union_mask.size() != P)
     throw std::invalid_argument("ref::mask_loss: size mismatch");
   MaskLossD out;
   out.grad.assign(N, 0.0);
   if (N == 0) return out;
-  for (int c = 0; c < channels; ++c)
+  if (n_in <= 0) n_in = 1.0 / static_cast<double>(N);
+  if (n_bg <= 0) n_bg = 1.0 / static_cast<double>(N);
+  for (int c = 0; c < channels; ++c) {
+    const double b = background.empty() ? 0.0 : background[std::min<size_t>(c, background.size() - 1)];
     for (size_t p = 0; p < P; ++p) {
       const size_t i = c * P + p;
-      const double d = pred[i] - gt[i];
+      const double d = pred[i] - gt[i], e = pred[i] - b;
       out.in_mask += mask[p] * (l2 ? d * d : std::abs(d));
-      out.background += (1.0 - union_mask[p]) * pred[i];
-      out.grad[i] = (w_in * mask[p] * (l2 ? 2 * d : sign(d)) + w_bg * (1.0 - union_mask[p])) / static_cast<double>(N);
+      out.background += (1.0 - union_mask[p]) * std::abs(e);
+      out.grad[i] = w_in * n_in * mask[p] * (l2 ? 2 * d : sign(d)) + w_bg * n_bg * (1.0 - union_mask[p]) * sign(e);
     }
-  out.in_mask /= static_cast<double>(N);
-  out.background /= static_cast<double>(N);
+  }
+  out.in_mask *= n_in;
+  out.background *= n_bg;
   out.total = w_in * out.in_mask + w_bg * out.background;
+  return out;
+}
+
+std::vector<double> mask_composite(const std::vector<double>& x, const std::vector<double>& mask, int channels,
+                                   const std::vector<double>& background) {
+  const size_t P = mask.size();
+  if (channels < 1 || x.size() != P * channels) throw std::invalid_argument("ref::mask_composite: size mismatch");
+  std::vector<double> out(x.size());
+  for (int c = 0; c < channels; ++c) {
+    const double b = background.empty() ? 0.0 : background[std::min<size_t>(c, background.size() - 1)];
+    for (size_t p = 0; p < P; ++p) out[c * P + p] = mask[p] * x[c * P + p] + (1.0 - mask[p]) * b;
+  }
   return out;
 }
 

@@ -25,10 +25,14 @@ struct MaskLossD {
   double total = 0.0;                      // w_in * in_mask + w_bg * background
   std::vector<double> grad;                // d total / d pred, [C, H, W]
 };
-// in_mask = mean over C·H·W of m(p)·|pred − gt| (l2: (pred − gt)²); background = mean of (1 − u(p))·pred.
+// in_mask = n_in Σ_{c,p} m(p)·|pred − gt| (l2: (pred − gt)²); background = n_bg Σ_{c,p} (1 − u(p))·|pred − b_c|.
+// n_in, n_bg <= 0 mean 1/(C·H·W); background colour b (empty: black; channels past its end take its last).
 MaskLossD mask_loss(const std::vector<double>& pred, const std::vector<double>& gt, const std::vector<double>& mask,
                     const std::vector<double>& union_mask, int channels, int height, int width, bool l2, double w_in,
-                    double w_bg);
+                    double w_bg, double n_in = 0.0, double n_bg = 0.0, const std::vector<double>& background = {});
+// m·x + (1 − m)·b per channel, [C, H, W] from [C, H, W] and an [H, W] mask (b as in mask_loss).
+std::vector<double> mask_composite(const std::vector<double>& x, const std::vector<double>& mask, int channels,
+                                   const std::vector<double>& background);
 
 // Mean over n·16 of (w − t)²; grad with respect to w.
 LossGrad lbs_loss(const std::vector<double>& weights, const std::vector<double>& targets);
