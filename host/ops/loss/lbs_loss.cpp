@@ -47,6 +47,14 @@ double LbsLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& 
   return sum_.sum(q, sq_, 0, n) * inv;
 }
 
+LbsTargetOptions released_lbs_target_options() {
+  LbsTargetOptions o;
+  o.k = 6;
+  o.similarity_l1 = 0.02 * std::log(1.0 / 0.9);
+  o.distance_weighted = true;
+  return o;
+}
+
 std::vector<float> lbs_targets(const models::HandModelData& hand, const std::vector<float>& positions,
                                const LbsTargetOptions& options) {
   const auto V = static_cast<size_t>(hand.v_template.rows());
@@ -71,15 +79,16 @@ std::vector<float> lbs_targets(const models::HandModelData& hand, const std::vec
     const size_t found = tree.knnSearch(p, k, idx.data(), dist.data());  // sorted nearest first
     const auto w0 = hand.weights.row(static_cast<Eigen::Index>(idx[0]));
     Eigen::Matrix<double, 1, kJoints> acc = Eigen::Matrix<double, 1, kJoints>::Zero();
-    int used = 0;
+    double used = 0;
     for (size_t j = 0; j < found; ++j) {
       const auto wj = hand.weights.row(static_cast<Eigen::Index>(idx[j]));
       if ((wj - w0).lpNorm<1>() <= options.similarity_l1) {
-        acc += wj;
-        ++used;
+        const double a = options.distance_weighted ? std::exp(-dist[j]) : 1.0;  // nanoflann: squared distances
+        acc += a * wj;
+        used += a;
       }
     }
-    acc /= used;  // used >= 1: the nearest vertex always qualifies
+    acc /= used;  // used > 0: the nearest vertex always qualifies
     for (int c = 0; c < kJoints; ++c) out[i * kJoints + c] = static_cast<float>(acc[c]);
   }
   return out;

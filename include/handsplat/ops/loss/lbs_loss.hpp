@@ -31,7 +31,13 @@ class LbsLoss {
 struct LbsTargetOptions {
   int k = 8;                      // nearest vertices considered
   double similarity_l1 = 0.5;     // a neighbour joins the average when ‖w_j − w_nearest‖₁ <= this
+  bool distance_weighted = false;  // weight each joining neighbour by exp(−‖x − v_j‖²) instead of 1
 };
+
+// The released code's targets (bigs/models/__init__.py smpl_lbsweight_top_k): the 6 nearest vertices,
+// a neighbour kept where exp(−‖w_j − w_nearest‖₁ / (2·0.1²)) > 0.9, i.e. ‖·‖₁ < 0.02·ln(1/0.9),
+// weighted by exp(−squared distance).
+LbsTargetOptions released_lbs_target_options();
 
 // Targets [n, 16] for canonical positions [n, 3]: for each position, the k nearest template
 // vertices; the mean of the weights of those whose weights are within similarity_l1 (L1) of the
