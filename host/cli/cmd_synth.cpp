@@ -28,6 +28,7 @@ struct SynthArgs {
   std::string models;
   int supersample = 2;
   bool png = false;
+  std::string shading = "lambert";
 };
 
 std::filesystem::path exe_dir() {
@@ -55,6 +56,9 @@ void register_synth(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
   cmd->add_option("--models", args->models, "Folder holding procedural_right/ and procedural_left/ (default: data/models)");
   cmd->add_option("--supersample", args->supersample, "Anti-aliasing factor of the mesh rasterizer")
       ->check(CLI::Range(1, 8));
+  cmd->add_option("--shading", args->shading,
+                  "lambert (lit, default) or flat (the albedo alone: view-independent colours fit exactly)")
+      ->check(CLI::IsMember({"lambert", "flat"}));
   cmd->add_flag("--png", args->png, "Write frames as PNG instead of JPG");
   cmd->callback([args, &action] {
     action = [args] {
@@ -71,6 +75,7 @@ void register_synth(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
       opt.seed = args->seed;
       opt.noise = args->noise;
       opt.supersample = args->supersample;
+      opt.shading = models::synth::parse_shading(args->shading);
       // Source tree this binary was built from: host/cli/cmd_synth.cpp -> repository root.
       const auto source_root = std::filesystem::path(__FILE__).parent_path().parent_path().parent_path();
       const auto dir = models::synth::find_models_dir(args->models, exe_dir(), source_root);
@@ -80,8 +85,9 @@ void register_synth(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
       io::SequenceWriteOptions wo;
       wo.png_frames = args->png;
       io::write_sequence(args->out, out.sequence, wo);
-      fmt::print("wrote {} ({} frames, {}x{}, object {}, seed {}, noise {})\n", args->out, opt.frames, opt.width,
-                 opt.height, opt.object_mesh.empty() ? opt.object : opt.object_mesh.string(), opt.seed, opt.noise);
+      fmt::print("wrote {} ({} frames, {}x{}, object {}, seed {}, noise {}, shading {})\n", args->out, opt.frames,
+                 opt.width, opt.height, opt.object_mesh.empty() ? opt.object : opt.object_mesh.string(), opt.seed,
+                 opt.noise, args->shading);
       return 0;
     };
   });

@@ -420,6 +420,16 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
     else p.add(seq_file, "hand_model", fmt::format("is {}, expected \"procedural\" or \"mano\"", kind_of(j["hand_model"])));
   }
 
+  if (j.contains("generator")) {
+    if (!j["generator"].is_object()) {
+      p.add(seq_file, "generator",
+            fmt::format("is {}, expected an object of generation parameters", kind_of(j["generator"])));
+    } else {
+      for (auto it = j["generator"].begin(); it != j["generator"].end(); ++it)
+        seq.generator[it.key()] = it->is_string() ? it->get<std::string>() : it->dump();
+    }
+  }
+
   // Intrinsics.
   Intrinsics K;
   if (!j.contains("intrinsics") || !j["intrinsics"].is_object()) {

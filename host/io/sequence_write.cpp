@@ -202,6 +202,7 @@ void write_sequence(const fs::path& dir, const Sequence& seq, const SequenceWrit
   j["masks"] = "per_agent";
   j["initial"] = "initial.json";
   if (seq.ground_truth) j["ground_truth"] = "gt.json";
+  if (!seq.generator.empty()) j["generator"] = seq.generator;
   j["frames"] = std::move(jframes);
   write_json(dir / "sequence.json", j);
 }

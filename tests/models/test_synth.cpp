@@ -232,3 +232,116 @@ TEST(Synth, AnyMeshCanBePassedAndBadOptionsThrow) {
   EXPECT_THROW(synth::find_models_dir(dir, "", ""), std::runtime_error);
   EXPECT_EQ(synth::find_models_dir(models_dir(), "", ""), models_dir());
 }
+
+TEST(Synth, FlatShadingRendersTheAlbedoAlone) {
+  // The rasterizer: a tilted, uniformly coloured quad in front of another; flat pixels are each
+  // surface's colour exactly wherever the ID buffer says that surface, Lambert ones are darker.
+  handsplat::raster::Camera cam;
+  cam.width = 32, cam.height = 24, cam.fx = cam.fy = 40, cam.cx = 16, cam.cy = 12;
+  std::vector<synth::RasterMesh> meshes(2);
+  const Eigen::Vector3d colour[2] = {{0.8, 0.3, 0.1}, {0.2, 0.6, 0.9}};
+  for (int k = 0; k < 2; ++k) {
+    auto& m = meshes[static_cast<size_t>(k)];
+    const double z = 1.0 + 0.5 * k, tilt = 0.4 * (k + 1);
+    m.vertices.resize(4, 3);
+    m.vertices << -0.4, -0.3, z - tilt * 0.4, 0.1 + 0.3 * k, -0.3, z + tilt * 0.1, 0.1 + 0.3 * k, 0.3, z + tilt * 0.1,
+        -0.4, 0.3, z - tilt * 0.4;
+    m.faces.resize(2, 3);
+    m.faces << 0, 1, 2, 0, 2, 3;
+    m.colors.resize(4, 3);
+    m.colors.rowwise() = colour[k].transpose();
+    m.id = k + 1;
+  }
+  synth::Shading flat;
+  flat.model = synth::ShadingModel::kFlat;
+  const auto f = synth::render_meshes(cam, meshes, flat);
+  const auto l = synth::render_meshes(cam, meshes);
+  int covered[2] = {0, 0}, darker = 0;
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const int id = f.id_at(x, y);
+      ASSERT_EQ(id, l.id_at(x, y)) << "shading changed the geometry at " << x << "," << y;
+      for (int c = 0; c < 3; ++c) {
+        const float want = id ? static_cast<float>(colour[id - 1][c]) : 0.f;
+        ASSERT_EQ(f.r(x, y, c), want) << "pixel " << x << "," << y << " channel " << c << " id " << id;
+        if (id) ASSERT_LE(l.r(x, y, c), f.r(x, y, c) + 1e-6f);
+      }
+      if (id) {
+        ++covered[id - 1];
+        darker += l.r(x, y, 0) < f.r(x, y, 0) - 1e-3f;
+      }
+    }
+  EXPECT_GT(covered[0], 20);
+  EXPECT_GT(covered[1], 20);
+  EXPECT_GT(darker, (covered[0] + covered[1]) / 2) << "Lambert should shade most pixels below their albedo";
+}
+
+TEST(Synth, FlatSequenceDiffersOnlyInItsFramesAndRecordsItsShading) {
+  auto opt = small(4);
+  opt.supersample = 1;  // each pixel one surface sample, so flat pixels are albedos exactly
+  const auto lit = synth::generate_synthetic(opt, right_model(), left_model());
+  opt.shading = synth::ShadingModel::kFlat;
+  const auto flat = synth::generate_synthetic(opt, right_model(), left_model());
+  EXPECT_TRUE(lit.sequence.generator.empty()) << "lambert must write what it wrote before --shading existed";
+  EXPECT_EQ(flat.sequence.generator.at("shading"), "flat");
+  EXPECT_EQ(flat.sequence.name, lit.sequence.name + "_flat");
+  EXPECT_EQ(synth::parse_shading("flat"), synth::ShadingModel::kFlat);
+  EXPECT_THROW(synth::parse_shading("phong"), std::runtime_error);
+  // The object's albedos: its base colour, the darker checker cells and the label band (generator.cpp).
+  const Eigen::Vector3d base = flat.sequence.ground_truth->object->mesh.colors.row(0).transpose();
+  auto rgb8 = [](const Eigen::Vector3d& v) {
+    cv::Vec3b b;
+    for (int c = 0; c < 3; ++c)
+      b[c] = static_cast<uint8_t>(std::lround(std::clamp(static_cast<float>(v[c]), 0.f, 1.f) * 255.0f));
+    return b;
+  };
+  const cv::Vec3b albedos[3] = {rgb8(base), rgb8(base * 0.72), rgb8(Eigen::Vector3d(0.92, 0.90, 0.85))};
+  int image_diff = 0, object_px = 0, hand_px = 0;
+  for (int t = 0; t < 4; ++t) {
+    const auto ts = static_cast<size_t>(t);
+    const cv::Mat& a = lit.sequence.frames[ts].image;
+    const cv::Mat& b = flat.sequence.frames[ts].image;
+    ASSERT_EQ(cv::countNonZero(lit.ids[ts] != flat.ids[ts]), 0) << "frame " << t << ": the ID buffer changed";
+    for (int k = 0; k < 3; ++k)
+      ASSERT_EQ(cv::countNonZero(lit.sequence.frames[ts].masks[k] != flat.sequence.frames[ts].masks[k]), 0);
+    for (int y = 0; y < a.rows; ++y)
+      for (int x = 0; x < a.cols; ++x) {
+        const int id = flat.ids[ts].at<int>(y, x);
+        const cv::Vec3b pa = a.at<cv::Vec3b>(y, x), pb = b.at<cv::Vec3b>(y, x);
+        image_diff += pa != pb;
+        if (id == 0) {
+          ASSERT_EQ(pa, pb) << "background pixel " << x << "," << y;
+        } else if (id == 3) {
+          ++object_px;
+          EXPECT_TRUE(pb == albedos[0] || pb == albedos[1] || pb == albedos[2])
+              << "frame " << t << " object pixel " << x << "," << y << " is " << pb << ", not an albedo";
+        } else {
+          // Hands: Lambert is the flat albedo times one shade factor in [ambient, ambient + diffuse]
+          // for all three channels (up to 8-bit rounding).
+          ++hand_px;
+          int c_max = 0;
+          for (int c = 1; c < 3; ++c)
+            if (pb[c] > pb[c_max]) c_max = c;
+          ASSERT_GT(pb[c_max], 60);
+          const double shade = static_cast<double>(pa[c_max]) / pb[c_max];
+          EXPECT_GE(shade, 0.35 - 0.02);
+          EXPECT_LE(shade, 1.0 + 0.02);
+          for (int c = 0; c < 3; ++c) EXPECT_NEAR(pa[c], shade * pb[c], 1.6) << "hand pixel " << x << "," << y;
+        }
+      }
+  }
+  EXPECT_GT(image_diff, 100) << "flat frames should differ from lit ones";
+  EXPECT_GT(object_px, 50);
+  EXPECT_GT(hand_px, 50);
+  // Everything but the frames and the recorded shading is the lit sequence's.
+  const auto dl = fresh("lit"), df = fresh("flat");
+  io::write_sequence(dl, lit.sequence);
+  io::write_sequence(df, flat.sequence);
+  for (const char* f : {"initial.json", "gt.json", "masks/right/000002.png", "masks/object/000003.png"})
+    EXPECT_EQ(read_bytes(dl / f), read_bytes(df / f)) << f;
+  EXPECT_NE(read_bytes(dl / "images/000001.jpg"), read_bytes(df / "images/000001.jpg"));
+  EXPECT_EQ(read_bytes(dl / "sequence.json").find("generator"), std::string::npos);
+  const io::Sequence back = io::load_sequence(df);
+  EXPECT_EQ(back.generator.at("shading"), "flat");
+  EXPECT_EQ(back.name, flat.sequence.name);
+}

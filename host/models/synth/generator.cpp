@@ -1,5 +1,6 @@
 // Synthetic sequence generator (include/handsplat/models/synth/generator.hpp): script the motion,
-// render every frame with the mesh rasterizer (skin-toned hands, a textured object, a soft background),
+// render every frame with the mesh rasterizer (skin-toned hands, a textured object, a soft background;
+// lit, or flat: the albedo alone),
 // cut masks from the ID buffer, corrupt the truth into the initial estimate. Deterministic for a seed.
 #include "handsplat/models/synth/generator.hpp"
 
@@ -99,6 +100,11 @@ SynthOutput generate_synthetic(const SynthOptions& opt, const HandModel& right, 
   io::Sequence& seq = out.sequence;
   seq.name = fmt::format("synth_{}_seed{}", opt.object_mesh.empty() ? opt.object : opt.object_mesh.stem().string(),
                          opt.seed);
+  // Only a non-default shading is recorded, so lambert sequences stay byte-identical to earlier ones.
+  if (opt.shading != ShadingModel::kLambert) {
+    seq.name += std::string("_") + shading_name(opt.shading);
+    seq.generator["shading"] = shading_name(opt.shading);
+  }
   const std::string model_name = right.data().name;
   seq.hand_model = model_name.substr(0, model_name.find('_'));
   seq.intrinsics = {opt.focal * opt.width, opt.focal * opt.width, opt.width / 2.0, opt.height / 2.0, opt.width,
@@ -155,7 +161,9 @@ SynthOutput generate_synthetic(const SynthOptions& opt, const HandModel& right, 
     meshes[2].id = kIdObject;
     // Background: a soft vertical gradient, filled in at the supersampled resolution so that edge
     // pixels blend with it as a camera would.
-    MeshImage hi = render_meshes(cam, meshes, Shading{});
+    Shading shading;
+    shading.model = opt.shading;
+    MeshImage hi = render_meshes(cam, meshes, shading);
     for (int y = 0; y < hi.height; ++y) {
       const double v = (y + 0.5) / hi.height;
       const Eigen::Vector3d bg = (1 - v) * Eigen::Vector3d(0.42, 0.45, 0.50) + v * Eigen::Vector3d(0.27, 0.26, 0.27);
@@ -186,6 +194,14 @@ SynthOutput generate_synthetic(const SynthOptions& opt, const HandModel& right, 
   seq.initial = corrupt_estimate(gt, coarse, right, left, no);
   seq.ground_truth = std::move(gt);
   return out;
+}
+
+const char* shading_name(ShadingModel shading) { return shading == ShadingModel::kFlat ? "flat" : "lambert"; }
+
+ShadingModel parse_shading(const std::string& name) {
+  if (name == "lambert") return ShadingModel::kLambert;
+  if (name == "flat") return ShadingModel::kFlat;
+  throw std::runtime_error(fmt::format("shading '{}': expected \"lambert\" or \"flat\"", name));
 }
 
 fs::path find_models_dir(const fs::path& explicit_dir, const fs::path& exe_dir, const fs::path& source_hint) {

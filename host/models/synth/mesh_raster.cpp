@@ -184,7 +184,8 @@ MeshImage render_meshes(const raster::Camera& camera, const std::vector<RasterMe
       if (n.norm() < 1e-12) n = ng;
       n.normalize();
       if (ng.dot(-pos) < 0) n = -n;  // the back side of an open surface is seen: light it as a front
-      const double shade = shading.ambient + shading.diffuse * std::max(0.0, n.dot(L));
+      const double shade =
+          shading.model == ShadingModel::kFlat ? 1.0 : shading.ambient + shading.diffuse * std::max(0.0, n.dot(L));
       colour = albedo * shade;
       img.depth[pix] = static_cast<float>(zbuf[pix]);
       img.id[pix] = mesh.id;

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <filesystem>
+#include <map>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
@@ -97,6 +98,10 @@ struct Sequence {
   std::vector<SequenceFrame> frames;
   SequenceState initial;
   std::optional<SequenceState> ground_truth;  // evaluation only
+  // How a synthetic sequence was made, where it differs from the generator's defaults (sequence.json
+  // "generator", e.g. {"shading": "flat"}); empty for others. Informative only: nothing reads it back
+  // into training.
+  std::map<std::string, std::string> generator;
 
   bool has(Agent agent) const;
   int num_frames() const { return static_cast<int>(frames.size()); }

@@ -12,6 +12,7 @@
 
 #include "handsplat/io/sequence.hpp"
 #include "handsplat/models/hand_model.hpp"
+#include "handsplat/models/synth/mesh_raster.hpp"
 
 namespace handsplat::models::synth {
 
@@ -24,7 +25,15 @@ struct SynthOptions {
   double noise = 1.0;                  // NoiseOptions::level
   int supersample = 2;                 // render at k x resolution, box-filter down (anti-aliasing)
   double focal = 1.35;                 // fx = fy = focal * width
+  // kLambert (default): lit frames. kFlat: each pixel is the surface albedo alone, so view-independent
+  // colours fit the frames exactly; recorded in sequence.json ("generator": {"shading": "flat"}) and
+  // in the name (suffix "_flat"). Geometry, masks and the initial estimate do not depend on it.
+  ShadingModel shading = ShadingModel::kLambert;
 };
+
+// "lambert" / "flat", and back; parse_shading throws naming the value and the accepted ones.
+const char* shading_name(ShadingModel shading);
+ShadingModel parse_shading(const std::string& name);
 
 struct SynthOutput {
   io::Sequence sequence;       // frames, masks, initial estimate, ground truth (with vertices)

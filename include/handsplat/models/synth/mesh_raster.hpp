@@ -1,6 +1,6 @@
 // CPU z-buffer triangle rasterizer for ground-truth frames, independent of the Gaussian rasterizer:
 // perspective-correct barycentrics, vertex colours with an optional procedural texture, Lambert +
-// ambient shading, and an ID buffer (agent id per pixel) from which the masks come. OpenCV camera axes,
+// ambient shading (or the albedo alone), and an ID buffer (agent id per pixel) from which the masks come. OpenCV camera axes,
 // pixel (i, j) centred at (i + 0.5, j + 0.5). Partners: host/models/synth/mesh_raster.cpp,
 // tests/models/test_mesh_raster.cpp, the generator (models/synth/generator.hpp).
 #pragma once
@@ -27,7 +27,12 @@ struct RasterMesh {
   int id = 1;              // written into the ID buffer; must be > 0 (0 is background)
 };
 
+// kLambert: albedo · (ambient + diffuse · max(0, n·l)). kFlat: the albedo alone, no light term, so that
+// view-independent colours can fit the frames exactly (issue 12's diagnostic sequences).
+enum class ShadingModel { kLambert, kFlat };
+
 struct Shading {
+  ShadingModel model = ShadingModel::kLambert;
   Eigen::Vector3d light_direction = Eigen::Vector3d(-0.3, -0.5, -1.0);  // towards the light, camera frame
   double ambient = 0.35;
   double diffuse = 0.65;
