@@ -1,5 +1,6 @@
 // The reconstruction's files. Renders reuse SceneRenderer, so what is written is exactly what the joint
-// stage optimised. Partners: include/handsplat/train/outputs.hpp.
+// stage optimised; one rendering pass per stage gives its PSNR (union and per agent) and diagnostics.
+// Partners: include/handsplat/train/outputs.hpp, host/train/diagnostics.cpp.
 #include "handsplat/train/outputs.hpp"
 
 #include <fmt/format.h>
@@ -15,6 +16,7 @@
 #include "handsplat/io/mesh_io.hpp"
 #include "handsplat/io/png_image.hpp"
 #include "handsplat/io/video.hpp"
+#include "handsplat/train/diagnostics.hpp"
 #include "handsplat/train/op_options.hpp"
 #include "handsplat/train/scene.hpp"
 #include "handsplat/train/targets.hpp"
@@ -134,33 +136,98 @@ Eigen::Vector3d scene_centre(const io::Sequence& seq, const std::vector<AgentMod
   return nh ? Eigen::Vector3d(hands / nh) : Eigen::Vector3d(0, 0, 0.5);
 }
 
+// Accumulates the union and per-agent PSNR of one pass and hands the sampled frames to the diagnostics.
+class PsnrPass {
+ public:
+  PsnrPass(const io::Sequence& seq, DiagnosticWriter* diagnostics)
+      : seq_(seq), targets_(seq), diagnostics_(diagnostics) {}
+
+  void add(int t, const std::vector<float>& render) {
+    targets_.host_planes(t, std::nullopt, gt_, mask_, union_);
+    const auto p = masked_psnr(render, gt_, union_);
+    if (p && std::isfinite(*p)) {
+      union_sum_ += *p;
+      ++union_n_;
+    }
+    // gt_ is the frame inside the union, which holds every agent's mask: the same target serves all.
+    const auto& f = seq_.frames[static_cast<size_t>(t)];
+    for (io::Agent a : seq_.agents) {
+      const cv::Mat& m = f.masks[static_cast<size_t>(a)];
+      own_.resize(union_.size());
+      for (int y = 0; y < m.rows; ++y) {
+        const auto* row = m.ptr<uint8_t>(y);
+        for (int x = 0; x < m.cols; ++x) own_[static_cast<size_t>(y) * m.cols + x] = row[x] ? 1.f : 0.f;
+      }
+      if (const auto pa = masked_psnr(render, gt_, own_); pa && std::isfinite(*pa)) {
+        agent_sum_[static_cast<size_t>(a)] += *pa;
+        ++agent_n_[static_cast<size_t>(a)];
+      }
+    }
+    if (diagnostics_ && diagnostics_->wants(t)) diagnostics_->add(t, render, p);
+  }
+
+  SequencePsnr finish() {
+    if (diagnostics_) diagnostics_->finish();
+    SequencePsnr r;
+    r.masked = union_n_ ? union_sum_ / union_n_ : 0.0;
+    for (size_t a = 0; a < r.agent.size(); ++a)
+      if (agent_n_[a]) r.agent[a] = agent_sum_[a] / agent_n_[a];
+    return r;
+  }
+
+ private:
+  const io::Sequence& seq_;
+  TargetImages targets_;
+  DiagnosticWriter* diagnostics_;
+  std::vector<float> gt_, mask_, union_, own_;
+  double union_sum_ = 0;
+  int union_n_ = 0;
+  std::array<double, io::kNumAgents> agent_sum_{};
+  std::array<int, io::kNumAgents> agent_n_{};
+};
+
 }  // namespace
 
-double masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& seq,
-                               const std::vector<AgentModel*>& agents, const TrainConfig& config) {
-  SceneRenderer scene(ctx, raster_options(config));
-  TargetImages targets(seq);
-  ops::RasterFrame frame;
-  double sum = 0;
-  int n = 0;
-  std::vector<float> gt, mask, u;
-  for (int t = 0; t < seq.num_frames(); ++t) {
-    scene.forward(q, agents, t, seq.intrinsics.camera(), frame);
-    targets.host_planes(t, std::nullopt, gt, mask, u);
-    if (const auto p = masked_psnr(frame.color.read(q), gt, u); p && std::isfinite(*p)) {
-      sum += *p;
-      ++n;
-    }
+nlohmann::json agent_psnr_json(const io::Sequence& seq, const SequencePsnr& psnr) {
+  nlohmann::json j = nlohmann::json::object();
+  for (io::Agent a : seq.agents) {
+    const auto& v = psnr.agent[static_cast<size_t>(a)];
+    j[io::agent_name(a)] = v ? nlohmann::json(*v) : nlohmann::json();
   }
-  return n ? sum / n : 0.0;
+  return j;
 }
 
-double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out, const io::Sequence& seq,
-                           const std::vector<AgentModel*>& agents, const TrainConfig& config,
-                           std::vector<std::string>& warnings) {
+std::string format_psnr(const io::Sequence& seq, const SequencePsnr& psnr) {
+  std::string s = fmt::format("union {:.2f} dB", psnr.masked);
+  for (io::Agent a : seq.agents) {
+    const auto& v = psnr.agent[static_cast<size_t>(a)];
+    s += fmt::format(", {} {}", io::agent_name(a), v ? fmt::format("{:.2f} dB", *v) : std::string("n/a"));
+  }
+  return s;
+}
+
+SequencePsnr masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& seq,
+                                     const std::vector<AgentModel*>& agents, const TrainConfig& config,
+                                     const fs::path& diagnostics_dir, const std::string& stage) {
+  SceneRenderer scene(ctx, raster_options(config));
+  std::optional<DiagnosticWriter> diagnostics;
+  if (!diagnostics_dir.empty()) diagnostics.emplace(diagnostics_dir, stage, seq, config.output.diagnostic_frames);
+  PsnrPass pass(seq, diagnostics ? &*diagnostics : nullptr);
+  ops::RasterFrame frame;
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    scene.forward(q, agents, t, seq.intrinsics.camera(), frame);
+    pass.add(t, frame.color.read(q));
+  }
+  return pass.finish();
+}
+
+SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out, const io::Sequence& seq,
+                                 const std::vector<AgentModel*>& agents, const TrainConfig& config,
+                                 std::vector<std::string>& warnings, const std::string& diagnostics_stage) {
   const auto& oc = config.output;
   SceneRenderer scene(ctx, raster_options(config));
-  TargetImages targets(seq);
+  DiagnosticWriter diagnostics(out, diagnostics_stage, seq, oc.diagnostic_frames);
+  PsnrPass pass(seq, &diagnostics);
   const raster::Camera cam = seq.intrinsics.camera();
   const raster::Camera side = side_camera(cam, scene_centre(seq, agents), oc.side_view_degrees);
   const int W = cam.width, H = cam.height;
@@ -173,9 +240,6 @@ double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out
   if (oc.meshes) fs::create_directories(out / "meshes");
   std::vector<cv::Mat> input_frames, side_frames;
   ops::RasterFrame frame;
-  double psnr_sum = 0;
-  int psnr_n = 0;
-  std::vector<float> gt, mask, u;
   nlohmann::json params = nlohmann::json::array();
   std::optional<io::ObjectTrack> object_track;
   for (auto* a : agents)
@@ -184,11 +248,7 @@ double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out
     const std::string stem = fmt::format("{:06d}", seq.frames[t].source_index);
     scene.forward(q, agents, t, cam, frame);
     const auto img = ops::Rasterizer::download(q, frame);
-    targets.host_planes(t, std::nullopt, gt, mask, u);
-    if (const auto p = masked_psnr(img.color, gt, u); p && std::isfinite(*p)) {
-      psnr_sum += *p;
-      ++psnr_n;
-    }
+    pass.add(t, img.color);
     if (oc.renders || oc.video) {
       const auto rgb = interleave(img.color, 3, P);
       if (oc.renders) io::write_png(out / "renders" / "input" / (stem + ".png"), W, H, 3, rgb.data());
@@ -244,7 +304,7 @@ double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::path& out
         warnings.push_back(fmt::format("video renders/{}.avi not written: {}", name, why));
     }
   }
-  return psnr_n ? psnr_sum / psnr_n : 0.0;
+  return pass.finish();
 }
 
 }  // namespace handsplat::train

@@ -1,10 +1,13 @@
 // What a reconstruction writes besides checkpoints: canonical Gaussians as standard 3DGS PLY, the
 // prediction folder `handsplat evaluate` reads, and per frame the renders (input camera and a side
-// view) as PNG and video, RGB/alpha/depth EXR, posed meshes and the optimised parameters.
+// view) as PNG and video, RGB/alpha/depth EXR, posed meshes and the optimised parameters; the PSNR of
+// each stage, in the union and per agent, with its diagnostic pictures (train/diagnostics.hpp).
 // Every file is written atomically. Partners: host/train/outputs.cpp, docs/training.md, docs/evaluation.md.
 #pragma once
 
+#include <array>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -36,15 +39,32 @@ PredictionTracks tracks_of(const io::Sequence& sequence, const std::vector<Agent
 // vertical (image y) axis through centre, same intrinsics.
 raster::Camera side_camera(const raster::Camera& input, const Eigen::Vector3d& centre, double degrees);
 
-// Renders of every frame from the input camera and the side view (PNG, video), EXR (R G B A Z of the
-// input view), posed meshes and params.json under out_dir, as OutputConfig asks. Returns the mean PSNR
-// inside the union of the masks over the frames (input view), and adds warnings (e.g. no video codec).
-double write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const std::filesystem::path& out_dir,
-                           const io::Sequence& sequence, const std::vector<AgentModel*>& agents,
-                           const TrainConfig& config, std::vector<std::string>& warnings);
+// PSNR of the joint render (every agent, over black, input camera) against the frames, each a mean
+// over frames: inside the union of the masks, and inside each agent's own (visible) mask, skipping
+// frames where that mask is empty. An agent that is absent or never visible has no value.
+struct SequencePsnr {
+  double masked = 0.0;
+  std::array<std::optional<double>, io::kNumAgents> agent;
+};
+// {"right": dB, "left": dB, "object": dB} for the sequence's agents (null where there is no value).
+nlohmann::json agent_psnr_json(const io::Sequence& sequence, const SequencePsnr& psnr);
+// "union 13.52 dB, right 12.10 dB, left 11.03 dB, object 15.20 dB"
+std::string format_psnr(const io::Sequence& sequence, const SequencePsnr& psnr);
 
-// Mean PSNR inside the union of the masks over every frame (no files written).
-double masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& sequence,
-                               const std::vector<AgentModel*>& agents, const TrainConfig& config);
+// Renders of every frame from the input camera and the side view (PNG, video), EXR (R G B A Z of the
+// input view), posed meshes and params.json under out_dir, as OutputConfig asks, and the diagnostics of
+// `diagnostics_stage` (train/diagnostics.hpp, output.diagnostic_frames of them). Returns the PSNR of
+// the input view, and adds warnings (e.g. no video codec).
+SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const std::filesystem::path& out_dir,
+                                 const io::Sequence& sequence, const std::vector<AgentModel*>& agents,
+                                 const TrainConfig& config, std::vector<std::string>& warnings,
+                                 const std::string& diagnostics_stage = "joint");
+
+// The PSNR of every frame's render, in one rendering pass; with a non-empty `diagnostics_dir` the same
+// pass writes the diagnostics of `stage` under diagnostics_dir/diagnostics/ (no other files).
+SequencePsnr masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& sequence,
+                                     const std::vector<AgentModel*>& agents, const TrainConfig& config,
+                                     const std::filesystem::path& diagnostics_dir = {},
+                                     const std::string& stage = {});
 
 }  // namespace handsplat::train
