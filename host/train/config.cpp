@@ -21,9 +21,13 @@ void visit_weights(V& v, const std::string& prefix, LossWeights& w, bool stage1)
   if (stage1) v(prefix + "lbs", w.lbs);
   v(prefix + "mask_in", w.mask_in);
   v(prefix + "mask_background", w.mask_background);
+  v(prefix + "silhouette", w.silhouette);
   if (stage1) {
     v(prefix + "color", w.color);
     v(prefix + "scale", w.scale);
+    v(prefix + "smooth_joints", w.smooth_joints);
+    v(prefix + "smooth_global_orient", w.smooth_global_orient);
+    v(prefix + "smooth_pose", w.smooth_pose);
   }
 }
 
@@ -44,6 +48,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("agents.deformation", c.agents.deformation);
   v("agents.geometry", c.agents.geometry);
   v("agents.learn_geometry", c.agents.learn_geometry);
+  v("agents.object_learn_geometry", c.agents.object_learn_geometry);
   v("agents.learn_lbs", c.agents.learn_lbs);
   v("agents.lbs_temperature", c.agents.lbs_temperature);
   v("agents.opacity", c.agents.opacity);
@@ -51,8 +56,15 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.lr_means_init", c.single.lr_means_init);
   v("single.lr_means_final", c.single.lr_means_final);
   v("single.lr_network", c.single.lr_network);
+  v("single.lr_planes", c.single.lr_planes);
+  v("single.lr_deformation", c.single.lr_deformation);
   v("single.lr_frame", c.single.lr_frame);
+  v("single.lr_frame_final", c.single.lr_frame_final);
   v("single.learn_frame_params", c.single.learn_frame_params);
+  v("single.frame_params_from", c.single.frame_params_from);
+  v("single.background", c.single.background);
+  v("single.loss_normalization", c.single.loss_normalization);
+  v("single.lbs_target_every", c.single.lbs_target_every);
   visit_weights(v, "single.weights.", c.single.weights, true);
   v("joint.iterations", c.joint.iterations);
   v("joint.batch_frames", c.joint.batch_frames);
@@ -61,6 +73,8 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.lr_global_orient", c.joint.lr_global_orient);
   v("joint.contact", c.joint.contact);
   v("joint.contact_weight", c.joint.contact_weight);
+  v("joint.penetration_weight", c.joint.penetration_weight);
+  v("joint.penetration_grid", c.joint.penetration_grid);
   visit_weights(v, "joint.weights.", c.joint.weights, false);
   v("raster.tile_height", c.tile_height);
   v("raster.deterministic", c.deterministic);
@@ -74,6 +88,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("output.meshes", c.output.meshes);
   v("output.side_view_degrees", c.output.side_view_degrees);
   v("output.fps", c.output.fps);
+  v("output.diagnostic_frames", c.output.diagnostic_frames);
 }
 
 nlohmann::json::json_pointer pointer_of(const std::string& dotted) {
@@ -165,9 +180,45 @@ struct Reader {
   }
 };
 
+// The seed paper's values; where it is silent, the released code's practice (issue 12): the random
+// background behind render and target, and the mask terms over their own areas.
 TrainConfig paper_profile() {
   TrainConfig c;
   c.profile = "paper";
+  c.single.background = "random";
+  c.single.loss_normalization = "mask";
+  // Penetration term off, by measurement (docs/training.md, issue 12): with eq. 8 it kept exact hands
+  // out of the object and cut eq. 8's harm by half or more, but against an object estimate that
+  // is itself centimetres off it held floating hands off the object (bundled sample, CD_h after stage 2
+  // 12.6 -> 42.5 cm²), the paper's own case.
+  c.joint.penetration_weight = 0.0;
+  return c;
+}
+
+// The authors' release scripts (On-JungWoan/BIGS scripts/release/fit_hand.sh, fit_obj.sh,
+// joint_train.sh with cfg_files/arctic.yaml) where they differ from the paper: 15K stage-1 steps (the
+// hands' script; the object's runs 30K), centres 1.6e-4 x smpl_spatial 2 = 3.2e-4 -> 3.2e-6, triplane
+// and appearance 1e-3, deformation and per-frame parameters 1e-4, L_LBS targets recomputed every step,
+// the object's geometry learned; joint stage 30K single-frame steps moving Γ (2e-3, the scripts'
+// 1e-3 x smpl_spatial 2) and Φ (1e-4) under the wrist-to-box-centre term.
+TrainConfig released_profile() {
+  TrainConfig c = paper_profile();
+  c.profile = "released";
+  c.agents.object_learn_geometry = true;
+  c.single.iterations = 15000;
+  c.single.lr_means_init = 3.2e-4;
+  c.single.lr_means_final = 3.2e-6;
+  c.single.lr_network = 1e-3;
+  c.single.lr_planes = 1e-3;
+  c.single.lr_deformation = 1e-4;
+  c.single.lr_frame = 1e-4;
+  c.single.lbs_target_every = 1;
+  c.joint.iterations = 30000;
+  c.joint.batch_frames = 1;
+  c.joint.lr_transl = 2e-3;
+  c.joint.learn_global_orient = true;
+  c.joint.lr_global_orient = 1e-4;
+  c.joint.contact = "wrist_to_box_centre";
   return c;
 }
 
@@ -185,7 +236,18 @@ TrainConfig fast_profile() {
   c.single.lr_means_init = 1.6e-4;
   c.single.lr_means_final = 1.6e-5;
   c.single.lr_network = 1e-3;
-  c.single.lr_frame = 1e-3;
+  c.single.lr_planes = 1e-3;
+  c.single.lr_deformation = 1e-3;
+  // Chosen by measurement (docs/training.md, "Fitting the frames"). The per-frame rate stays at the
+  // paper's 1e-4: each frame is sampled once in 48 steps, and Adam's normalised steps on such sparse
+  // gradients move a row ~60x its rate per visit, so 1e-3 shook exact poses off the truth (box seed
+  // 5 flat, exact: MPJPE 0 -> 1.85 mm, PSNR 20/19 dB; at 1e-4 0.26 mm, 26/27 dB). The released code's
+  // random background and per-area normalisation made the mask terms see coverage (hands 11/13 ->
+  // 20/19 dB), and the alpha silhouette term added 2-3 dB more.
+  c.single.lr_frame = 1e-4;
+  c.single.background = "random";
+  c.single.loss_normalization = "mask";
+  c.single.weights.silhouette = 1.0;
   // 720 steps of 4 frames cost what 60 steps over all 48 do, and the extra steps lowered CD_h further
   // (bundled sample 15.0 -> 8.3 cm², bottle seed 7 16.9 -> 18.2: 31.9 -> 26.5 cm² summed).
   c.joint.iterations = 720;
@@ -196,6 +258,9 @@ TrainConfig fast_profile() {
   // cm²); the released code's squared wrist-to-box-centre term lowered CD_h on both (47.7 -> 16.7,
   // 19.2 -> 16.9).
   c.joint.contact = "wrist_to_box_centre";
+  // Penetration term off: with this contact term it raised CD_h on all three measured sequences
+  // (docs/training.md: sample 9.1 -> 44.5, bottle seed 7 16.9 -> 26.5, exact box 0.93 -> 1.12 cm²).
+  c.joint.penetration_weight = 0.0;
   c.log_every = 10;
   c.checkpoint_every = 200;
   return c;
@@ -203,12 +268,13 @@ TrainConfig fast_profile() {
 
 }  // namespace
 
-std::vector<std::string> profile_names() { return {"paper", "fast"}; }
+std::vector<std::string> profile_names() { return {"paper", "released", "fast"}; }
 
 TrainConfig profile_config(const std::string& name) {
   if (name == "paper") return paper_profile();
+  if (name == "released") return released_profile();
   if (name == "fast") return fast_profile();
-  throw std::invalid_argument(fmt::format("unknown profile '{}' (profiles: paper, fast)", name));
+  throw std::invalid_argument(fmt::format("unknown profile '{}' (profiles: paper, released, fast)", name));
 }
 
 nlohmann::json to_json(const TrainConfig& config) {
@@ -223,7 +289,7 @@ TrainConfig config_from_json(const nlohmann::json& j, const std::string& source)
   std::string base = "paper";
   if (j.contains("profile")) {
     if (!j["profile"].is_string())
-      throw std::runtime_error(fmt::format("{}: field 'profile' must be a string (profiles: paper, fast)", source));
+      throw std::runtime_error(fmt::format("{}: field 'profile' must be a string (profiles: paper, released, fast)", source));
     base = j["profile"].get<std::string>();
   }
   TrainConfig c;
@@ -282,16 +348,32 @@ void validate(const TrainConfig& c, const std::string& source) {
   for (auto [name, v] : {std::pair{"single.lr_means_init", c.single.lr_means_init},
                          {"single.lr_means_final", c.single.lr_means_final},
                          {"single.lr_network", c.single.lr_network},
+                         {"single.lr_planes", c.single.lr_planes},
+                         {"single.lr_deformation", c.single.lr_deformation},
                          {"single.lr_frame", c.single.lr_frame},
                          {"joint.lr_transl", c.joint.lr_transl},
                          {"joint.lr_global_orient", c.joint.lr_global_orient}})
     positive(name, v);
   for (auto [prefix, w] : {std::pair{"single.weights", &c.single.weights}, {"joint.weights", &c.joint.weights}}) {
     for (auto [name, v] : {std::pair{"ssim", w->ssim}, {"vgg", w->vgg}, {"lbs", w->lbs}, {"mask_in", w->mask_in},
-                           {"mask_background", w->mask_background}, {"color", w->color}, {"scale", w->scale}})
+                           {"mask_background", w->mask_background}, {"color", w->color}, {"scale", w->scale},
+                           {"silhouette", w->silhouette}, {"smooth_joints", w->smooth_joints},
+                           {"smooth_global_orient", w->smooth_global_orient}, {"smooth_pose", w->smooth_pose}})
       non_negative(fmt::format("{}.{}", prefix, name).c_str(), v);
   }
   non_negative("joint.contact_weight", c.joint.contact_weight);
+  non_negative("joint.penetration_weight", c.joint.penetration_weight);
+  if (c.joint.penetration_grid < 8 || c.joint.penetration_grid > 512)
+    bad.push_back(fmt::format("'joint.penetration_grid' is {}, expected 8..512", c.joint.penetration_grid));
+  if (c.single.background != "black" && c.single.background != "random")
+    bad.push_back(fmt::format("'single.background' is \"{}\", expected \"black\" or \"random\"", c.single.background));
+  if (c.single.loss_normalization != "image" && c.single.loss_normalization != "mask")
+    bad.push_back(fmt::format("'single.loss_normalization' is \"{}\", expected \"image\" or \"mask\"",
+                              c.single.loss_normalization));
+  non_negative("single.lbs_target_every", c.single.lbs_target_every);
+  non_negative("single.frame_params_from", c.single.frame_params_from);
+  non_negative("single.lr_frame_final", c.single.lr_frame_final);
+
   if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre")
     bad.push_back(fmt::format("'joint.contact' is \"{}\", expected \"translation\" or \"wrist_to_box_centre\"",
                               c.joint.contact));
@@ -305,6 +387,8 @@ void validate(const TrainConfig& c, const std::string& source) {
   positive("schedule.log_every", c.log_every);
   positive("schedule.checkpoint_every", c.checkpoint_every);
   positive("output.fps", c.output.fps);
+  if (c.output.diagnostic_frames < 0)
+    bad.push_back(fmt::format("'output.diagnostic_frames' is {}, expected >= 0", c.output.diagnostic_frames));
   if (!std::isfinite(c.output.side_view_degrees))
     bad.push_back("'output.side_view_degrees' must be finite");
   if (bad.empty()) return;

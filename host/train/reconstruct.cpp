@@ -153,6 +153,12 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
                             {"image_size", {seq.intrinsics.width, seq.intrinsics.height}},
                             {"device", fmt::format("{} {}", ctx.info().id(), ctx.info().name)}};
   nlohmann::json metrics = nlohmann::json::object(), psnr = nlohmann::json::object(), timings = nlohmann::json::object();
+  nlohmann::json psnr_agent = nlohmann::json::object();
+  auto record_psnr = [&](const std::string& stage, const SequencePsnr& p) {
+    psnr[stage] = p.masked;
+    psnr_agent[stage] = agent_psnr_json(seq, p);
+    progress.message(fmt::format("{}: PSNR {}", stage, format_psnr(seq, p)));
+  };
   auto evaluate_stage = [&](const std::string& name, const fs::path& dir) {
     if (!has_gt) return;
     const auto ev = eval::evaluate_prediction_folder(dir, o.sequence_dir, o.models_dir);
@@ -182,7 +188,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
     agents.push_back(std::make_unique<AgentModel>(ctx, q, s));
     ptrs.push_back(agents.back().get());
   }
-  psnr["initial"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
+  record_psnr("initial", masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg, out, "initial"));
   timings["setup_seconds"] = since();
 
   // Stage 1: one job per agent, in parallel queues.
@@ -197,7 +203,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   }
   for (size_t i = 0; i < specs.size(); ++i) agents[i]->load(q, io::read_tensor_archive(ckpts[i]));
   timings["single_seconds"] = single.seconds;
-  psnr["single"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
+  record_psnr("single", masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg, out, "single"));
   auto object_points = [&] {
     for (auto* a : ptrs)
       if (!a->is_hand()) return a->canonical_gaussians(q).means;
@@ -228,9 +234,9 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
     evaluate_stage("joint", out);
   }
   if (o.write_outputs)
-    psnr["joint"] = write_frame_outputs(ctx, q, out, seq, ptrs, cfg, warnings);
+    record_psnr("joint", write_frame_outputs(ctx, q, out, seq, ptrs, cfg, warnings, "joint"));
   else
-    psnr["joint"] = masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg);
+    record_psnr("joint", masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg, out, "joint"));
   flush_curves();
   curves.write_plot_png(out / "curves.png");
   timings["outputs_seconds"] = since() - out_start;
@@ -267,6 +273,7 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   summary["timings"] = timings;
   summary["kernels"] = kj;
   summary["psnr_masked_db"] = psnr;
+  summary["psnr_agent_db"] = psnr_agent;
   summary["metrics"] = has_gt ? metrics : nlohmann::json();
   summary["warnings"] = warnings;
   summary["config"] = to_json(cfg);

@@ -90,7 +90,8 @@ StageResult run_stage_loop(const RunShared& shared, const std::string& series, i
   return result;
 }
 
-int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, int frames) {
+namespace {
+uint64_t counter_hash(uint64_t seed, int stage, int agent, int iteration, int slot) {
   uint64_t z = seed * 0x9E3779B97F4A7C15ull ^ (static_cast<uint64_t>(stage) << 56) ^
                (static_cast<uint64_t>(agent) << 48) ^ (static_cast<uint64_t>(slot) << 32) ^
                static_cast<uint32_t>(iteration);
@@ -98,7 +99,16 @@ int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, i
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   z ^= z >> 31;
-  return static_cast<int>(z % static_cast<uint64_t>(frames));
+  return z;
+}
+}  // namespace
+
+int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, int frames) {
+  return static_cast<int>(counter_hash(seed, stage, agent, iteration, slot) % static_cast<uint64_t>(frames));
+}
+
+double sample_unit(uint64_t seed, int stage, int agent, int iteration, int slot) {
+  return static_cast<double>(counter_hash(seed, stage, agent, iteration, slot) >> 11) * 0x1.0p-53;
 }
 
 }  // namespace handsplat::train

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cmath>
 #include <memory>
 #include <optional>
@@ -19,6 +20,7 @@
 #include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
 #include "handsplat/train/op_options.hpp"
+#include "handsplat/train/temporal_terms.hpp"
 
 namespace handsplat::train {
 
@@ -40,11 +42,16 @@ class SingleJob {
         lbs_(ctx),
         reg_(ctx),
         sum_(ctx),
-        schedule_(cfg_.single.lr_means_init, cfg_.single.lr_means_final, std::max(cfg_.single.iterations, 1)) {
+        schedule_(cfg_.single.lr_means_init, cfg_.single.lr_means_final, std::max(cfg_.single.iterations, 1)),
+        frame_schedule_(cfg_.single.lr_frame, cfg_.single.lr_frame_final > 0 ? cfg_.single.lr_frame_final : cfg_.single.lr_frame,
+                        std::max(cfg_.single.iterations, 1)) {
     if (shared.lpips && cfg_.single.weights.vgg > 0) lpips_.emplace(ctx, q_, *shared.lpips);
     tensors_ = model_.tensors();
     for (const auto& t : tensors_) {
-      const float lr = static_cast<float>(t.is_means ? cfg_.single.lr_means_init : cfg_.single.lr_network);
+      const float lr = static_cast<float>(t.is_means                           ? cfg_.single.lr_means_init
+                                          : t.name == "planes"                 ? cfg_.single.lr_planes
+                                          : t.name.rfind("deformation.", 0) == 0 ? cfg_.single.lr_deformation
+                                                                                 : cfg_.single.lr_network);
       adams_.push_back(std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{t.name, 0, t.param->size(), lr}},
                                                    t.param->size()));
     }
@@ -57,6 +64,14 @@ class SingleJob {
       lbs_targets_ = ocl::DeviceBuffer<float>(ctx, q_, std::span<const float>(spec.lbs_targets));
     }
     series_ = "single/" + spec.name();
+    temporal_ = {cfg_.single.weights.smooth_joints, cfg_.single.weights.smooth_global_orient, cfg_.single.weights.smooth_pose};
+    if (spec.is_hand() && temporal_.joints > 0)
+      for (int f = 0; f < spec.initial.frames; ++f) {
+        const auto p = models::HandParams::from_vector(
+            Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(spec.initial.row(f)));
+        initial_joints_.push_back(spec.hand->forward(p).joints21);
+      }
+    if (!lbs_targets_.empty()) lbs_every_ = cfg_.single.lbs_target_every;
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
@@ -74,33 +89,98 @@ class SingleJob {
   }
 
  private:
+  // The colour behind the render and the target this iteration: black, or (single.background
+  // "random") a uniform colour from the run's counter hash, so the result does not depend on scheduling.
+  std::array<float, 3> background_of(int it) const {
+    std::array<float, 3> b{0.f, 0.f, 0.f};
+    if (cfg_.single.background == "random")
+      for (int c = 0; c < 3; ++c)
+        b[c] = static_cast<float>(sample_unit(cfg_.seed, kStageSingle, static_cast<int>(model_.spec().which), it, kBackgroundSlot + c));
+    return b;
+  }
+
   ops::LossReport step(int it) {
     const auto& seq = *shared_.sequence;
     const auto& w = cfg_.single.weights;
     const int H = seq.intrinsics.height, W = seq.intrinsics.width;
+    const size_t P = static_cast<size_t>(H) * W;
     const int t = sample_frame(cfg_.seed, kStageSingle, static_cast<int>(model_.spec().which), it, 0, seq.num_frames());
-    shared_.targets->upload(ctx_, q_, t, model_.spec().which, targets_);
+    // The paper's wording (black, means over the image) keeps the original comparison bit for bit; any
+    // other choice compares the composited images as the released code does.
+    const bool released = cfg_.single.background != "black" || cfg_.single.loss_normalization != "image";
+    const bool per_area = cfg_.single.loss_normalization == "mask";
+    const auto background = background_of(it);
+    shared_.targets->upload(ctx_, q_, t, model_.spec().which, targets_, released ? background.data() : nullptr);
+    if (lbs_every_ > 0 && it % lbs_every_ == 0 && it > 0) refresh_lbs_targets();
     models::HandJacobians jac;
     const auto A = model_.transforms(t, model_.is_hand() ? &jac : nullptr);
     model_.net.forward(q_, A, gauss_);
-    const float background[3] = {0.f, 0.f, 0.f};
     raster_.forward(q_, gauss_, seq.intrinsics.camera(), background, frame_);
 
     ops::LossReport report;
     report.iteration = it;
-    v_color_.resize(ctx_, static_cast<size_t>(3) * H * W);
+    v_color_.resize(ctx_, 3 * P);
     v_color_.fill(q_, 0.f);
-    report.add("ssim", ssim_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, 3, H, W,
-                                              static_cast<float>(w.ssim), v_color_),
-               w.ssim);
-    if (lpips_) {
-      report.add("vgg", lpips_->forward(q_, frame_.color, targets_.gt, H, W), w.vgg);
-      lpips_->backward(q_, static_cast<float>(w.vgg), v_color_, true);
+    if (!released) {
+      report.add("ssim", ssim_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, 3, H, W,
+                                                static_cast<float>(w.ssim), v_color_),
+                 w.ssim);
+      if (lpips_) {
+        report.add("vgg", lpips_->forward(q_, frame_.color, targets_.gt, H, W), w.vgg);
+        lpips_->backward(q_, static_cast<float>(w.vgg), v_color_, true);
+      }
+    } else if (w.ssim > 0 || lpips_) {
+      // SSIM (and LPIPS) of the agent inside its mask over b against the frame likewise: the released
+      // code's whole-image SSIM scaled by the mask's share of the image ("mask"), or the masked SSIM
+      // ("image"); their gradients reach the render through the composite's vjp.
+      mask_.composite(q_, frame_.color, targets_.mask, background.data(), 3, H, W, composite_);
+      v_composite_.resize(ctx_, 3 * P);
+      v_composite_.fill(q_, 0.f);
+      if (w.ssim > 0) {
+        const double share = targets_.mask_area / static_cast<double>(P);
+        if (per_area && ones_.size() != P) ones_ = ocl::DeviceBuffer<float>(ctx_, q_, std::vector<float>(P, 1.f));
+        const double scale = per_area ? share : 1.0;
+        const double value = ssim_.forward_backward(q_, composite_, targets_.composite, per_area ? ones_ : targets_.mask,
+                                                    3, H, W, static_cast<float>(w.ssim * scale), v_composite_);
+        report.add("ssim", value * scale, w.ssim);
+      }
+      if (lpips_) {
+        report.add("vgg", lpips_->forward(q_, composite_, targets_.composite, H, W), w.vgg);
+        lpips_->backward(q_, static_cast<float>(w.vgg), v_composite_, true);
+      }
+      mask_.composite_vjp(q_, v_composite_, targets_.mask, 3, H, W, v_color_);
+    }
+    ops::MaskTermScales scales;
+    scales.in_weight = w.mask_in;
+    scales.background_weight = w.mask_background;
+    std::copy(background.begin(), background.end(), scales.background);
+    if (per_area) {
+      // The released code's l1_loss: Σ over channels and pixels divided by the area in pixels.
+      scales.in_norm = targets_.mask_area > 0 ? 1.0 / targets_.mask_area : 0.0;
+      scales.background_norm = targets_.background_area > 0 ? 1.0 / targets_.background_area : 0.0;
+      if (targets_.mask_area <= 0) scales.in_weight = 0;
+      if (targets_.background_area <= 0) scales.background_weight = 0;
     }
     const auto mask = mask_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, targets_.union_mask, 3, H,
-                                             W, v_color_);
+                                             W, scales, v_color_);
     report.add("mask", mask.total, 1.0);
-    raster_.backward(q_, gauss_, frame_, v_color_, nullptr, nullptr, ggrads_);
+    const ocl::DeviceBuffer<float>* v_alpha = nullptr;
+    if (w.silhouette > 0) {
+      // α against the agent's mask: Σ m(1 − α)/Σm + Σ (1 − u)α/Σ(1 − u), the mask loss on one channel
+      // with the mask as its own target.
+      ops::MaskTermScales sil;
+      sil.in_weight = targets_.mask_area > 0 ? w.silhouette : 0.0;
+      sil.background_weight = targets_.background_area > 0 ? w.silhouette : 0.0;
+      sil.in_norm = targets_.mask_area > 0 ? 1.0 / targets_.mask_area : 1.0;
+      sil.background_norm = targets_.background_area > 0 ? 1.0 / targets_.background_area : 1.0;
+      v_alpha_.resize(ctx_, P);
+      v_alpha_.fill(q_, 0.f);
+      const auto s = mask_.forward_backward(q_, frame_.alpha, targets_.mask, targets_.mask, targets_.union_mask, 1, H, W,
+                                            sil, v_alpha_);
+      report.add("silhouette", s.total, 1.0);
+      v_alpha = &v_alpha_;
+    }
+    raster_.backward(q_, gauss_, frame_, v_color_, v_alpha, nullptr, ggrads_);
     const size_t n = model_.size();
     report.add("color", reg_.color_loss(q_, gauss_.colors, n, 3, static_cast<float>(w.color), ggrads_.colors), w.color);
     report.add("scale", reg_.scale_loss(q_, gauss_.scales, n, static_cast<float>(w.scale), ggrads_.scales), w.scale);
@@ -122,19 +202,31 @@ class SingleJob {
     std::vector<double> g_track(model_.track.values.size(), 0.0);
     if (cfg_.single.learn_frame_params) {
       const auto g = model_.frame_gradient(t, model_.grads.transforms, model_.is_hand() ? &jac : nullptr);
-      for (size_t i = 0; i < g.size(); ++i) {
-        if (!std::isfinite(g[i]))
-          throw std::runtime_error(fmt::format("{}: gradient of frame {}'s parameter {} is not finite at iteration {}",
-                                               series_, t, i, it));
-        g_track[static_cast<size_t>(t) * model_.track.width + i] = g[i];
+      for (size_t i = 0; i < g.size(); ++i) g_track[static_cast<size_t>(t) * model_.track.width + i] = g[i];
+      if (model_.is_hand() && temporal_.any() && seq.num_frames() >= 2) {
+        const auto p = models::HandParams::from_vector(
+            Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(model_.track.row(t)));
+        const auto out = model_.spec().hand->forward(p);
+        const auto v = temporal_terms(model_.track.values, model_.track.frames, t, out.joints21, jac, initial_joints_,
+                                      temporal_, g_track);
+        if (temporal_.joints > 0) report.add("smooth_joints", v.joints, 1.0);
+        if (temporal_.global_orient > 0) report.add("smooth_orient", v.global_orient, 1.0);
+        if (temporal_.pose > 0) report.add("smooth_pose", v.pose, 1.0);
+        report.check_finite();
       }
+      for (size_t i = 0; i < g_track.size(); ++i)
+        if (!std::isfinite(g_track[i]))
+          throw std::runtime_error(fmt::format("{}: gradient of frame {}'s parameter {} is not finite at iteration {}",
+                                               series_, i / model_.track.width, i % model_.track.width, it));
     }
 
     for (size_t i = 0; i < tensors_.size(); ++i) {
       if (tensors_[i].is_means) adams_[i]->set_lr(tensors_[i].name, static_cast<float>(schedule_(it)));
       adams_[i]->step(q_, *tensors_[i].param, *tensors_[i].grad, it);
     }
-    if (cfg_.single.learn_frame_params) ref::adam_step(model_.track.values, g_track, track_adam_, cfg_.single.lr_frame);
+    if (cfg_.single.learn_frame_params && it >= cfg_.single.frame_params_from)
+      ref::adam_step(model_.track.values, g_track, track_adam_,
+                     cfg_.single.lr_frame_final > 0 ? frame_schedule_(it) : cfg_.single.lr_frame);
     return report;
   }
 
@@ -189,11 +281,21 @@ class SingleJob {
   ops::GaussianReg reg_;
   ops::DeviceSum sum_;
   std::optional<ops::Lpips> lpips_;
-  ops::LogLinearSchedule schedule_;
+  ops::LogLinearSchedule schedule_, frame_schedule_;
   std::vector<NamedTensor> tensors_;
   std::vector<std::unique_ptr<ops::Adam>> adams_;
   ref::AdamStateD track_adam_;
-  ocl::DeviceBuffer<float> lbs_targets_, v_color_, v_lbs_;
+  // The released code's L_LBS targets at the current canonical centres (single.lbs_target_every).
+  void refresh_lbs_targets() {
+    const auto targets = ops::lbs_targets(model_.spec().hand->data(), model_.net.means.read(q_),
+                                          ops::released_lbs_target_options());
+    lbs_targets_.write(q_, targets);
+  }
+
+  ocl::DeviceBuffer<float> lbs_targets_, v_color_, v_lbs_, v_alpha_, composite_, v_composite_, ones_;
+  TemporalWeights temporal_;
+  std::vector<Joints21> initial_joints_;
+  int lbs_every_ = 0;
   DeviceTargets targets_;
   ops::DeviceGaussians gauss_;
   ops::DeviceGaussianGrads ggrads_;

@@ -50,9 +50,23 @@ void TargetImages::host_planes(int t, std::optional<io::Agent> agent, std::vecto
 }
 
 void TargetImages::upload(const ocl::Context& ctx, ocl::Queue& q, int t, std::optional<io::Agent> agent,
-                          DeviceTargets& out) const {
+                          DeviceTargets& out, const float* background) const {
   std::vector<float> gt, mask, u;
   host_planes(t, agent, gt, mask, u);
+  out.mask_area = 0.0;
+  out.background_area = 0.0;
+  for (size_t p = 0; p < mask.size(); ++p) {
+    out.mask_area += mask[p];
+    out.background_area += 1.0 - u[p];
+  }
+  if (background) {
+    const size_t P = mask.size();
+    std::vector<float> c(gt);
+    for (int ch = 0; ch < 3; ++ch)
+      for (size_t p = 0; p < P; ++p) c[ch * P + p] += (1.f - mask[p]) * background[ch];
+    out.composite.resize(ctx, c.size());
+    out.composite.write(q, c);
+  }
   out.gt.resize(ctx, gt.size());
   out.mask.resize(ctx, mask.size());
   out.union_mask.resize(ctx, u.size());

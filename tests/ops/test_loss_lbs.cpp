@@ -2,6 +2,8 @@
 // builder (nanoflann) against a brute-force nearest-neighbour search on a synthetic template.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <algorithm>
 #include <numeric>
 #include <random>
@@ -98,6 +100,37 @@ TEST(LbsTargets, MatchBruteForce) {
       row_sum += got[i * 16 + c];
     }
     EXPECT_NEAR(row_sum, 1.0, 1e-6);
+  }
+}
+
+TEST(LbsTargets, ReleasedRuleMatchesBruteForce) {
+  // The released code's rule: 6 nearest, kept where exp(-L1/0.02) > 0.9, weighted by exp(-d²). Half
+  // of the vertices share their nearest neighbour's weights exactly, so both branches are exercised.
+  auto hand = synthetic_hand(300, 17);
+  for (int v = 1; v < 300; v += 2) hand.weights.row(v) = hand.weights.row(v - 1);
+  std::mt19937 rng(18);
+  std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+  std::vector<float> pos(30 * 3);
+  for (auto& p : pos) p = u(rng);
+  const auto opt = ops::released_lbs_target_options();
+  EXPECT_EQ(opt.k, 6);
+  EXPECT_NEAR(std::exp(-opt.similarity_l1 / 0.02), 0.9, 1e-12);
+  const auto got = ops::lbs_targets(hand, pos, opt);
+  for (size_t i = 0; i < 30; ++i) {
+    std::vector<int> order(300);
+    std::iota(order.begin(), order.end(), 0);
+    const Eigen::Vector3d p(pos[i * 3], pos[i * 3 + 1], pos[i * 3 + 2]);
+    auto d2 = [&](int a) { return (hand.v_template.row(a).transpose() - p).squaredNorm(); };
+    std::sort(order.begin(), order.end(), [&](int a, int b) { return d2(a) < d2(b); });
+    Eigen::Matrix<double, 1, 16> acc = Eigen::Matrix<double, 1, 16>::Zero();
+    double used = 0;
+    for (int j = 0; j < 6; ++j)
+      if (std::exp(-(hand.weights.row(order[j]) - hand.weights.row(order[0])).lpNorm<1>() / 0.02) > 0.9) {
+        acc += std::exp(-d2(order[j])) * hand.weights.row(order[j]);
+        used += std::exp(-d2(order[j]));
+      }
+    acc /= used;
+    for (int c = 0; c < 16; ++c) EXPECT_NEAR(got[i * 16 + c], acc[c], 1e-6) << "target " << i << " joint " << c;
   }
 }
 

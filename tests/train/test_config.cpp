@@ -36,6 +36,49 @@ TEST(TrainConfig, PaperProfileHasThePapersValues) {
   EXPECT_EQ(c.agents.hand_gaussians, 50000);
   EXPECT_EQ(c.agents.triplane_resolution, 256);
   EXPECT_EQ(c.agents.triplane_channels, 32);
+  // Where the paper is silent, the released code's practice.
+  EXPECT_EQ(c.single.background, "random");
+  EXPECT_EQ(c.single.loss_normalization, "mask");
+}
+
+TEST(TrainConfig, ReleasedProfileHasTheReleaseScriptsValues) {
+  const auto c = profile_config("released");
+  EXPECT_EQ(c.single.iterations, 15000);
+  EXPECT_DOUBLE_EQ(c.single.lr_means_init, 3.2e-4);
+  EXPECT_DOUBLE_EQ(c.single.lr_means_final, 3.2e-6);
+  EXPECT_DOUBLE_EQ(c.single.lr_planes, 1e-3);
+  EXPECT_DOUBLE_EQ(c.single.lr_network, 1e-3);
+  EXPECT_DOUBLE_EQ(c.single.lr_deformation, 1e-4);
+  EXPECT_DOUBLE_EQ(c.single.lr_frame, 1e-4);
+  EXPECT_EQ(c.single.lbs_target_every, 1);
+  EXPECT_TRUE(c.agents.object_learn_geometry);
+  EXPECT_EQ(c.joint.iterations, 30000);
+  EXPECT_DOUBLE_EQ(c.joint.lr_transl, 2e-3);
+  EXPECT_TRUE(c.joint.learn_global_orient);
+}
+
+TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
+  auto refused = [](const nlohmann::json& j, const std::string& field) {
+    try {
+      config_from_json(j, "cfg.json");
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("cfg.json"), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "accepted " << j.dump();
+  };
+  refused({{"single", {{"background", "white"}}}}, "single.background");
+  refused({{"single", {{"loss_normalization", "pixels"}}}}, "single.loss_normalization");
+  refused({{"single", {{"lbs_target_every", -1}}}}, "single.lbs_target_every");
+  refused({{"single", {{"frame_params_from", -3}}}}, "single.frame_params_from");
+  refused({{"single", {{"lr_planes", 0.0}}}}, "single.lr_planes");
+  refused({{"single", {{"weights", {{"silhouette", -1.0}}}}}}, "single.weights.silhouette");
+  refused({{"single", {{"weights", {{"smooth_pose", "a"}}}}}}, "single.weights.smooth_pose");
+  refused({{"joint", {{"penetration_weight", -2.0}}}}, "joint.penetration_weight");
+  refused({{"joint", {{"penetration_grid", 4}}}}, "joint.penetration_grid");
+  refused({{"output", {{"diagnostic_frames", -1}}}}, "output.diagnostic_frames");
+  refused({{"agents", {{"object_learn_geometry", 1}}}}, "agents.object_learn_geometry");
 }
 
 TEST(TrainConfig, RoundTripsEveryProfile) {

@@ -22,6 +22,16 @@ struct LossWeights {
   double mask_background = 10.0;  // λ5, colour outside every agent's mask
   double color = 0.1;             // λ6, stage 1 only
   double scale = 100.0;           // λ7, stage 1 only
+  // Explicit alpha silhouette (issue 12): mean (1 − α) inside the agent's mask plus mean α outside
+  // every agent's mask, each over its own area. 0 = off (the paper has no such term).
+  double silhouette = 0.0;
+  // Temporal terms of the released code (bigs/losses/loss.py j3d_smt_reg, rot_smt_reg, pose_smt_reg),
+  // stage 1, hands only: L1 of the frame's 21 joints against the neighbouring frame's joints of the
+  // initial estimate (mean over xyz, sum over joints), of Φ and of θ against the neighbour's current
+  // values. 0 = off (the release scripts leave them off).
+  double smooth_joints = 0.0;
+  double smooth_global_orient = 0.0;
+  double smooth_pose = 0.0;
 };
 
 struct AgentsConfig {
@@ -36,6 +46,9 @@ struct AgentsConfig {
   std::vector<int> deformation = {128, 128};
   std::vector<int> geometry = {128, 128};
   bool learn_geometry = false;  // paper mode: decode rotation, scale and offset too
+  // The object alone decodes rotation, scale and offset (the released code learns the object's
+  // geometry and keeps the hands' fixed); learn_geometry true turns it on for every agent.
+  bool object_learn_geometry = false;
   bool learn_lbs = true;
   double lbs_temperature = 1.0;
   double opacity = 1.0;  // constant opacity of every Gaussian (the released code's hands)
@@ -45,9 +58,29 @@ struct SingleStageConfig {
   int iterations = 45000;
   double lr_means_init = 1.6e-4;  // log-linear decay over the stage (3DGS)
   double lr_means_final = 1.6e-6;
-  double lr_network = 1e-4;       // triplane planes and every decoder weight
+  double lr_network = 1e-4;       // the appearance (and geometry) decoder weights
+  double lr_planes = 1e-4;        // the triplane planes (the released code's "vembed")
+  double lr_deformation = 1e-4;   // the LBS decoder weights (hands)
   double lr_frame = 1e-4;         // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
+  // When > 0, the per-frame rate decays log-linearly from lr_frame to this over the stage (large
+  // corrections early, a still pose at the end); 0 = constant.
+  double lr_frame_final = 0.0;
   bool learn_frame_params = true;
+  // Iteration from which the per-frame parameters move: before it only the Gaussians and the network
+  // learn, so a pose is not pulled by an appearance that has not been learned yet. 0 = from the start.
+  int frame_params_from = 0;
+  // "black": render over black and compare with the frame masked to black (the paper's wording).
+  // "random": the released code's practice, a new uniform random colour each iteration behind both
+  // the render and the masked frame, so the mask terms see coverage (alpha), not colour.
+  std::string background = "black";
+  // "image": every term is a mean over the whole image (C·H·W). "mask": the released code's, the
+  // in-mask L1 divided by the mask's area, the background term by the background's area and SSIM of
+  // the composited images scaled by the mask's share of the image.
+  std::string loss_normalization = "image";
+  // Iterations between recomputations of the hands' L_LBS targets at the current centres (K = 6
+  // nearest model vertices, kept where exp(−L1/0.02) > 0.9, the released code); 0 = frozen at
+  // initialisation.
+  int lbs_target_every = 0;
   LossWeights weights;
 };
 
@@ -59,6 +92,11 @@ struct JointStageConfig {
   double lr_global_orient = 1e-4;
   std::string contact = "translation";  // "translation" (eq. 8) or "wrist_to_box_centre" (released code)
   double contact_weight = 1.0;          // λ8
+  // Penetration: λ Σ over the hands' posed Gaussian centres inside the object of the squared depth
+  // below its surface (signed distance of the object's mesh, sampled on a grid), mean over the batch's
+  // frames. Keeps eq. 8 from pulling correct hands into the object. 0 = off.
+  double penetration_weight = 0.0;
+  int penetration_grid = 64;  // cells of the signed-distance grid along the object's longest side
   LossWeights weights;
 };
 
@@ -69,6 +107,9 @@ struct OutputConfig {
   bool meshes = true;       // posed hand meshes and object mesh per frame
   double side_view_degrees = 90.0;  // orbit of the side camera about the vertical axis
   double fps = 15.0;
+  // Side-by-side diagnostic PNGs (frame | render | masks | |difference|) of this many evenly spaced
+  // frames after each stage, under diagnostics/<stage>/; 0 = none.
+  int diagnostic_frames = 4;
 };
 
 struct TrainConfig {
@@ -91,7 +132,7 @@ struct TrainConfig {
   OutputConfig output;
 };
 
-// The built-in profiles: "paper", "fast". Throws std::invalid_argument listing them for another name.
+// The built-in profiles: "paper", "released", "fast". Throws std::invalid_argument listing them for another name.
 TrainConfig profile_config(const std::string& name);
 std::vector<std::string> profile_names();
 

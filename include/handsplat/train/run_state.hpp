@@ -85,5 +85,9 @@ StageResult run_stage_loop(const RunShared& shared, const std::string& series, i
 // The frame of (stage, agent, iteration, slot): a counter-based hash (splitmix64) of the run seed, so
 // the choice never depends on which job ran first or on whether the run was resumed.
 int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, int frames);
+// A uniform number in [0, 1) from the same hash (the per-iteration background colour uses slots
+// kBackgroundSlot + channel).
+double sample_unit(uint64_t seed, int stage, int agent, int iteration, int slot);
+inline constexpr int kBackgroundSlot = 1000;
 
 }  // namespace handsplat::train

@@ -16,6 +16,9 @@ struct DeviceTargets {
   ocl::DeviceBuffer<float> gt;          // [3, H, W] image ⊙ mask, in [0, 1]
   ocl::DeviceBuffer<float> mask;        // [H, W] the agent's mask (stage 2: the union)
   ocl::DeviceBuffer<float> union_mask;  // [H, W] every present agent's mask
+  ocl::DeviceBuffer<float> composite;   // [3, H, W] gt + (1 − mask)·b, when uploaded with a background
+  double mask_area = 0.0;               // Σ mask
+  double background_area = 0.0;         // Σ (1 − union_mask)
 };
 
 class TargetImages {
@@ -30,8 +33,10 @@ class TargetImages {
   // Host planes of frame t: gt for `agent` (nullopt: the union), its mask and the union.
   void host_planes(int t, std::optional<io::Agent> agent, std::vector<float>& gt, std::vector<float>& mask,
                    std::vector<float>& union_mask) const;
-  // The same, uploaded (buffers resized as needed).
-  void upload(const ocl::Context& ctx, ocl::Queue& q, int t, std::optional<io::Agent> agent, DeviceTargets& out) const;
+  // The same, uploaded (buffers resized as needed), with the areas; with a background colour b also
+  // the frame composited over it outside the mask (out.composite), as the released code compares.
+  void upload(const ocl::Context& ctx, ocl::Queue& q, int t, std::optional<io::Agent> agent, DeviceTargets& out,
+              const float* background = nullptr) const;
 
  private:
   const std::vector<io::SequenceFrame>* frames_;
