@@ -1,10 +1,13 @@
 // The joint stage. Γ enters a hand's posed centres as a pure shift (A_k = T(Γ) G_k [I, −J_k] and the
 // skinning weights sum to 1), so dL/dΓ_t is the sum of the rasterizer's centre gradients over that
-// hand's Gaussians: no decoder backward is needed unless Φ moves too. Partners: joint_stage.hpp.
+// hand's Gaussians: no decoder backward is needed unless Φ moves too. The penetration term (hands'
+// centres inside the object's initial mesh, ops/loss/penetration_loss.hpp) adds its dL/dμ to the same
+// sums. Partners: joint_stage.hpp.
 #include "handsplat/train/joint_stage.hpp"
 
 #include <fmt/format.h>
 
+#include <chrono>
 #include <cmath>
 #include <optional>
 
@@ -12,6 +15,8 @@
 #include "handsplat/ops/loss/contact_loss.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
+#include "handsplat/ops/loss/penetration_loss.hpp"
+#include "handsplat/ops/loss/sdf_grid.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/ref/optim/adam.hpp"
@@ -72,6 +77,7 @@ class JointJob {
       v.adam.v.assign(T3, 0.0);
     }
     if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
+    if (object_ >= 0 && cfg_.joint.penetration_weight > 0 && !hands_.empty()) build_sdf();
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
@@ -99,7 +105,7 @@ class JointJob {
     const auto& w = cfg_.joint.weights;
     const int H = seq.intrinsics.height, W = seq.intrinsics.width, T = seq.num_frames();
     for (auto& v : vectors_) v.grad.assign(static_cast<size_t>(T) * 3, 0.0);
-    double ssim = 0, vgg = 0, mask = 0;
+    double ssim = 0, vgg = 0, mask = 0, penetration = 0;
     const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
     std::vector<int> batch;
     for (int slot = 0; slot < B; ++slot) {
@@ -108,12 +114,21 @@ class JointJob {
       batch.push_back(t);
       shared_.targets->upload(ctx_, q_, t, std::nullopt, targets_);
       std::vector<models::HandJacobians> jacs;
+      const float* posed_means = nullptr;  // [N, 3] this frame's posed centres, for the penetration term
       if (!cache_.empty()) {
         set_cached_pose(t);
+        posed_means = posed_.means.data();
         scene_.render(q_, seq.intrinsics.camera(), frame_);
       } else {
         scene_.forward(q_, agents_, t, seq.intrinsics.camera(), frame_, cfg_.joint.learn_global_orient ? &jacs : nullptr);
+        if (sdf_) {
+          posed_download_ = scene_.combined().means.read(q_);
+          posed_means = posed_download_.data();
+        }
       }
+      // dL_penetration/dμ of each hand's rows (empty when the term is off).
+      std::vector<std::vector<double>> v_pen(agents_.size());
+      if (sdf_) penetration += penetration_frame(t, posed_means, v_pen);
       v_color_.resize(ctx_, static_cast<size_t>(3) * H * W);
       v_color_.fill(q_, 0.f);
       ssim += ssim_.forward_backward(q_, frame_.color, targets_.gt, targets_.mask, 3, H, W, static_cast<float>(w.ssim), v_color_);
@@ -126,6 +141,12 @@ class JointJob {
       if (cfg_.joint.learn_global_orient) {
         for (size_t h : hands_) {
           scene_.split_grads(q_, h, part_grads_);
+          if (!v_pen[h].empty()) {
+            // Through the decoders with the image gradients: Φ moves the centres too.
+            std::vector<float> gm = part_grads_.means.read(q_);
+            for (size_t r = 0; r < gm.size(); ++r) gm[r] += static_cast<float>(v_pen[h][r]);
+            part_grads_.means.write(q_, std::span<const float>(gm));
+          }
           agents_[h]->net.backward(q_, part_grads_, agents_[h]->grads);
           const auto g = agents_[h]->frame_gradient(t, agents_[h]->grads.transforms, &jacs[h]);
           for (auto& v : vectors_)
@@ -140,6 +161,7 @@ class JointJob {
           Eigen::Vector3d s = Eigen::Vector3d::Zero();
           for (size_t g = scene_.offsets()[i]; g < scene_.offsets()[i + 1]; ++g)
             for (int c = 0; c < 3; ++c) s[c] += gm[g * 3 + c];
+          for (size_t r = 0; r < v_pen[i].size(); ++r) s[static_cast<int>(r % 3)] += v_pen[i][r];
           for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(t) * 3 + c] += s[c];
         }
       }
@@ -150,6 +172,9 @@ class JointJob {
     if (lpips_) report.add("vgg", vgg / B, w.vgg);
     report.add("mask", mask / B, 1.0);
     if (object_ >= 0 && cfg_.joint.contact_weight > 0) report.add("contact", contact(batch), 1.0);
+    // Unweighted: the mean over the batch's frames of Σ relu(−d)² (m²), weight λ; each frame's gradient
+    // goes into its own Γ, as the image terms' do.
+    if (sdf_) report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
     report.check_finite();
     for (auto& v : vectors_)
       for (size_t i = 0; i < v.grad.size(); ++i)
@@ -183,7 +208,8 @@ class JointJob {
     }
   }
   void set_cached_pose(int t) {
-    raster::Gaussians g = cache_[t];
+    posed_ = cache_[t];
+    raster::Gaussians& g = posed_;
     const auto& off = scene_.offsets();
     for (size_t i = 0; i < agents_.size(); ++i) {
       if (!agents_[i]->is_hand()) continue;
@@ -192,6 +218,41 @@ class JointJob {
         for (int c = 0; c < 3; ++c) g.means[r * 3 + c] += static_cast<float>(d[c]);
     }
     scene_.set_combined(q_, g);
+  }
+
+  // The signed distance of the object's initial mesh (the one its Gaussians started on, in the object
+  // frame before scale), built once per job.
+  void build_sdf() {
+    const auto& obj = shared_.sequence->initial.object;
+    if (!obj || obj->mesh.num_faces() == 0) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    sdf_.emplace(obj->mesh.vertices, obj->mesh.faces, ops::SdfGridOptions{cfg_.joint.penetration_grid, 2});
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    shared_.progress->message(fmt::format(
+        "[joint] penetration: signed distance of the object's initial mesh ({} faces) on {}x{}x{} nodes, {:.2f} mm "
+        "apart, built in {:.0f} ms",
+        obj->mesh.num_faces(), sdf_->nodes()[0], sdf_->nodes()[1], sdf_->nodes()[2], sdf_->spacing() * 1e3, ms));
+  }
+
+  // λ-free Σ relu(−d)² of every hand's posed centres in frame t; v_pen[i] receives λ·d/dμ of hand i's rows.
+  double penetration_frame(int t, const float* means, std::vector<std::vector<double>>& v_pen) const {
+    const AgentModel& obj = *agents_[object_];
+    const auto A = obj.transforms(t);  // [s R | Γ_o], row-major 3x4
+    ops::PenetrationInput in;
+    in.scale = obj.spec().object_scale;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) in.rotation(r, c) = A[4 * r + c] / in.scale;
+      in.translation[r] = A[4 * r + 3];
+    }
+    const auto& off = scene_.offsets();
+    double sum = 0;
+    for (size_t h : hands_) {
+      in.points.assign(means + off[h] * 3, means + off[h + 1] * 3);
+      auto r = ops::penetration_loss(*sdf_, in, {cfg_.joint.penetration_weight});
+      sum += r.value / cfg_.joint.penetration_weight;
+      v_pen[h] = std::move(r.points);
+    }
+    return sum;
   }
 
   // L_contact over the frames of the batch (weighted value, λ8 included); its gradient goes into their Γ.
@@ -300,6 +361,9 @@ class JointJob {
   std::vector<float> object_canonical_;
   std::vector<FrameVectors> vectors_;
   std::vector<raster::Gaussians> cache_;
+  raster::Gaussians posed_;            // the cached pose of the frame being rendered, shifted
+  std::vector<float> posed_download_;  // the posed centres read back when there is no cache
+  std::optional<ops::SdfGrid> sdf_;    // the object's signed distance, when the penetration term is on
   std::vector<std::vector<Eigen::Vector3d>> cache_gamma_;
   DeviceTargets targets_;
   ops::RasterFrame frame_;

@@ -1,0 +1,149 @@
+// The joint stage's penetration term end to end (host/train/joint_stage.cpp, ops/loss/penetration_loss):
+// a short synthetic sequence with exact initial parameters (noise 0) whose stage 1 keeps them (no
+// frame-parameter learning), then a joint stage with eq. 8, which only shortens the hand-object
+// distance: alone it pulls the hands' Γ into the object; with the penetration term the hands stay as
+// far out as the exact ones were, with Γ moving alone (cached poses) and with Φ too (the centres'
+// gradients through the decoders). Depth is measured on the posed hand meshes against the object's
+// initial mesh, the surface the term uses.
+#include <gtest/gtest.h>
+
+#include "handsplat/io/sequence.hpp"
+#include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/models/hand_model.hpp"
+#include "handsplat/models/synth/generator.hpp"
+#include "handsplat/ops/loss/penetration_loss.hpp"
+#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/train/config.hpp"
+#include "handsplat/train/reconstruct.hpp"
+#include "support/source_dir.hpp"
+#include "support/temp_dir.hpp"
+
+namespace handsplat::test {
+namespace {
+
+constexpr int kP = models::kNumParams;
+// The term acts on the hands' Gaussian centres, which stage 1 moves off the mesh a little, and
+// balances against eq. 8: the mesh may end a fraction of a millimetre deeper than the exact one.
+constexpr double kHeldSlack = 0.5e-3;
+
+const models::HandModel& hand_model(io::Agent side) {
+  static const models::HandModel r = models::HandModel::load(source_dir() / "data" / "models" / "procedural_right");
+  static const models::HandModel l = models::HandModel::load(source_dir() / "data" / "models" / "procedural_left");
+  return side == io::Agent::kLeft ? l : r;
+}
+
+struct Depth {
+  double sum2 = 0;  // Σ over frames and hand vertices of relu(−d)² (m²)
+  double max = 0;   // deepest vertex (m)
+};
+
+// The hands' mesh vertices inside the object's initial mesh, for per-frame tracks [T, kP] (hands) and
+// [T, 6] (object Φ, Γ).
+Depth depth_of(const io::Sequence& seq, const ops::SdfGrid& sdf, const std::vector<double>& right,
+               const std::vector<double>& left, const std::vector<double>& object) {
+  Depth d;
+  const double scale = seq.initial.object->scale;
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    ops::PenetrationInput in;
+    in.scale = scale;
+    in.rotation = ref::rodrigues_d({object[t * 6], object[t * 6 + 1], object[t * 6 + 2]});
+    in.translation = {object[t * 6 + 3], object[t * 6 + 4], object[t * 6 + 5]};
+    for (auto [side, track] : {std::pair{io::Agent::kRight, &right}, {io::Agent::kLeft, &left}}) {
+      const auto p =
+          models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(track->data() + t * kP));
+      const auto v = hand_model(side).forward(p).vertices;
+      in.points.clear();
+      for (Eigen::Index i = 0; i < v.rows(); ++i)
+        for (int c = 0; c < 3; ++c) in.points.push_back(static_cast<float>(v(i, c)));
+      const auto r = ops::penetration_loss(sdf, in);
+      d.sum2 += r.value;
+      d.max = std::max(d.max, r.max_depth);
+    }
+  }
+  return d;
+}
+
+std::vector<double> initial_hand(const io::HandTrack& h) {
+  std::vector<double> v;
+  for (int t = 0; t < h.num_frames(); ++t) {
+    models::HandParams p;
+    p.global_orient = h.global_orient[t];
+    p.pose = h.hand_pose[t];
+    p.shape = h.betas[t];
+    p.transl = h.transl[t];
+    const auto x = p.to_vector();
+    v.insert(v.end(), x.data(), x.data() + kP);
+  }
+  return v;
+}
+
+TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
+  TempDir dir("joint_penetration");
+  models::synth::SynthOptions so;
+  so.frames = 6;
+  so.width = so.height = 128;
+  so.object = "box";
+  so.seed = 5;
+  so.noise = 0;
+  io::write_sequence(
+      dir.path() / "seq",
+      models::synth::generate_synthetic(so, hand_model(io::Agent::kRight), hand_model(io::Agent::kLeft)).sequence);
+  const io::Sequence seq = io::load_sequence(dir.path() / "seq");
+  const auto& obj = *seq.initial.object;
+  const ops::SdfGrid sdf(obj.mesh.vertices, obj.mesh.faces, {64, 2});
+
+  auto c = train::profile_config("fast");
+  c.agents.hand_gaussians = 512;
+  c.agents.object_gaussians = 512;
+  c.agents.triplane_resolution = 16;
+  c.agents.triplane_channels = 8;
+  c.agents.appearance = {16};
+  c.agents.deformation = {16};
+  c.single.iterations = 6;
+  c.single.learn_frame_params = false;  // stage 1 hands the exact parameters to stage 2
+  c.joint.iterations = 30;
+  c.joint.batch_frames = 2;
+  c.joint.contact = "translation";  // eq. 8
+  c.joint.contact_weight = 1.0;
+  c.deterministic = true;
+
+  std::vector<double> object0;
+  for (int t = 0; t < seq.num_frames(); ++t)
+    for (const auto* v : {&obj.rotation[t], &obj.translation[t]})
+      object0.insert(object0.end(), v->data(), v->data() + 3);
+  const Depth exact = depth_of(seq, sdf, initial_hand(*seq.initial.right), initial_hand(*seq.initial.left), object0);
+
+  auto joint_depth = [&](double penetration_weight, const std::string& name, bool learn_global_orient = false) {
+    train::ReconstructOptions o;
+    o.sequence_dir = dir.path() / "seq";
+    o.models_dir = source_dir() / "data" / "models";
+    o.out_dir = dir.path() / name;
+    o.config = c;
+    o.config.joint.penetration_weight = penetration_weight;
+    o.config.joint.learn_global_orient = learn_global_orient;
+    o.quiet = true;
+    o.write_outputs = false;
+    o.evaluate = false;
+    train::reconstruct(o);
+    const auto a = io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin");
+    return depth_of(seq, sdf, a.doubles("right/track"), a.doubles("left/track"), a.doubles("object/track"));
+  };
+  const Depth pulled = joint_depth(0.0, "eq8");
+  const Depth held = joint_depth(1e4, "eq8_penetration");
+  // With Φ moving too, the centres' gradients go through the decoders (no pose cache).
+  const Depth held_orient = joint_depth(1e4, "eq8_penetration_orient", true);
+  std::printf(
+      "hand vertices inside the object: exact Σd² %.3g m², max %.2f mm; eq. 8 alone %.3g m², %.2f mm; "
+      "with the penetration term %.3g m², %.2f mm (with Φ too: %.3g m², %.2f mm)\n",
+      exact.sum2, exact.max * 1e3, pulled.sum2, pulled.max * 1e3, held.sum2, held.max * 1e3, held_orient.sum2,
+      held_orient.max * 1e3);
+  // The test means something only if eq. 8 does push the hands in.
+  EXPECT_GT(pulled.max, exact.max + 1e-3);
+  EXPECT_LE(held.max, exact.max + kHeldSlack);
+  EXPECT_LE(held.sum2, exact.sum2);
+  EXPECT_LE(held_orient.max, exact.max + kHeldSlack);
+  EXPECT_LE(held_orient.sum2, exact.sum2);
+}
+
+}  // namespace
+}  // namespace handsplat::test
