@@ -109,6 +109,16 @@ TEST_F(Reconstruct, WritesSummaryPredictionAndCurves) {
   EXPECT_EQ(s["stages"]["joint"]["iterations_run"], 10);
   EXPECT_FALSE(s["kernels"].empty());
   for (const char* stage : {"initial", "single", "joint"}) EXPECT_GT(s["psnr_masked_db"][stage].get<double>(), 5.0);
+  // Per agent inside its own mask, and the side-by-side pictures of 4 evenly spaced frames (0, 2, 3, 5).
+  for (const char* stage : {"initial", "single", "joint"}) {
+    for (const char* agent : {"right", "left", "object"}) {
+      ASSERT_TRUE(s["psnr_agent_db"][stage][agent].is_number()) << stage << " " << agent;
+      EXPECT_GT(s["psnr_agent_db"][stage][agent].get<double>(), 3.0) << stage << " " << agent;
+    }
+    EXPECT_TRUE(fs::exists(ref / "diagnostics" / (std::string(stage) + ".png"))) << stage;
+    for (int f : {0, 2, 3, 5})
+      EXPECT_TRUE(fs::exists(ref / "diagnostics" / stage / fmt::format("{:06d}.png", f))) << stage << " " << f;
+  }
   // The joint stage pulls the hands towards the object: its contact term falls. (PSNR and CD_h gains
   // need more iterations than this test runs: tests/train/test_fast_profile.cpp checks them.)
   const auto curves = train::CurveLog::read_csv(ref / "curves.csv").rows();
