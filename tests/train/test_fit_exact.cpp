@@ -7,12 +7,9 @@
 
 #include <fmt/format.h>
 
-#include "handsplat/io/sequence.hpp"
-#include "handsplat/models/hand_model.hpp"
-#include "handsplat/models/synth/generator.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/reconstruct.hpp"
-#include "support/source_dir.hpp"
+#include "support/synthetic.hpp"
 #include "support/temp_dir.hpp"
 
 namespace handsplat::test {
@@ -23,12 +20,6 @@ namespace {
 constexpr double kMaxMpjpeMm = 1.0;
 constexpr double kMaxCdhRiseCm2 = 0.3;
 
-const models::HandModel& hand_model(io::Agent side) {
-  static const models::HandModel r = models::HandModel::load(source_dir() / "data" / "models" / "procedural_right");
-  static const models::HandModel l = models::HandModel::load(source_dir() / "data" / "models" / "procedural_left");
-  return side == io::Agent::kLeft ? l : r;
-}
-
 TEST(FitExact, FlatShadedExactParametersStayExact) {
   TempDir dir("fit_exact");
   models::synth::SynthOptions so;
@@ -38,8 +29,7 @@ TEST(FitExact, FlatShadedExactParametersStayExact) {
   so.seed = 5;
   so.noise = 0;
   so.shading = models::synth::ShadingModel::kFlat;
-  io::write_sequence(dir.path() / "seq",
-                     models::synth::generate_synthetic(so, hand_model(io::Agent::kRight), hand_model(io::Agent::kLeft)).sequence);
+  write_synthetic_sequence(dir.path() / "seq", so);
 
   auto c = train::profile_config("fast");
   c.agents.hand_gaussians = 1024;

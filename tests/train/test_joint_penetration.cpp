@@ -15,7 +15,7 @@
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/reconstruct.hpp"
-#include "support/source_dir.hpp"
+#include "support/synthetic.hpp"
 #include "support/temp_dir.hpp"
 
 namespace handsplat::test {
@@ -25,12 +25,6 @@ constexpr int kP = models::kNumParams;
 // The term acts on the hands' Gaussian centres, which stage 1 moves off the mesh a little, and
 // balances against eq. 8: the mesh may end a fraction of a millimetre deeper than the exact one.
 constexpr double kHeldSlack = 0.5e-3;
-
-const models::HandModel& hand_model(io::Agent side) {
-  static const models::HandModel r = models::HandModel::load(source_dir() / "data" / "models" / "procedural_right");
-  static const models::HandModel l = models::HandModel::load(source_dir() / "data" / "models" / "procedural_left");
-  return side == io::Agent::kLeft ? l : r;
-}
 
 struct Depth {
   double sum2 = 0;  // Σ over frames and hand vertices of relu(−d)² (m²)
@@ -51,7 +45,7 @@ Depth depth_of(const io::Sequence& seq, const ops::SdfGrid& sdf, const std::vect
     for (auto [side, track] : {std::pair{io::Agent::kRight, &right}, {io::Agent::kLeft, &left}}) {
       const auto p =
           models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(track->data() + t * kP));
-      const auto v = hand_model(side).forward(p).vertices;
+      const auto v = procedural_hand(side).forward(p).vertices;
       in.points.clear();
       for (Eigen::Index i = 0; i < v.rows(); ++i)
         for (int c = 0; c < 3; ++c) in.points.push_back(static_cast<float>(v(i, c)));
@@ -85,9 +79,7 @@ TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
   so.object = "box";
   so.seed = 5;
   so.noise = 0;
-  io::write_sequence(
-      dir.path() / "seq",
-      models::synth::generate_synthetic(so, hand_model(io::Agent::kRight), hand_model(io::Agent::kLeft)).sequence);
+  write_synthetic_sequence(dir.path() / "seq", so);
   const io::Sequence seq = io::load_sequence(dir.path() / "seq");
   const auto& obj = *seq.initial.object;
   const ops::SdfGrid sdf(obj.mesh.vertices, obj.mesh.faces, {64, 2});
