@@ -261,6 +261,10 @@ TrainConfig fast_profile() {
   // Penetration term off: with this contact term it raised CD_h on all three measured sequences
   // (docs/training.md: sample 9.1 -> 44.5, bottle seed 7 16.9 -> 26.5, exact box 0.93 -> 1.12 cm²).
   c.joint.penetration_weight = 0.0;
+  // With stage 1 fitting the frames (issue 12) its hands hold their image positions more firmly, and
+  // λ8 = 1 left the bundled sample at CD_h 25.4 cm² after stage 2; λ8 = 3 gave 11.1 (0.3: 75.2; a 3x
+  // larger Γ rate at λ8 = 1: 39.1). docs/training.md, "Fitting the frames".
+  c.joint.contact_weight = 3.0;
   c.log_every = 10;
   c.checkpoint_every = 200;
   return c;
