@@ -64,6 +64,8 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.learn_frame_params", c.single.learn_frame_params);
   v("single.frame_params_from", c.single.frame_params_from);
   v("single.frame_optimizer", c.single.frame_optimizer);
+  v("single.lr_frame_shared", c.single.lr_frame_shared);
+  v("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
   v("single.background", c.single.background);
   v("single.loss_normalization", c.single.loss_normalization);
   v("single.lbs_target_every", c.single.lbs_target_every);
@@ -76,6 +78,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.lr_global_orient", c.joint.lr_global_orient);
   v("joint.contact", c.joint.contact);
   v("joint.contact_weight", c.joint.contact_weight);
+  v("joint.contact_reach", c.joint.contact_reach);
   v("joint.penetration_weight", c.joint.penetration_weight);
   v("joint.penetration_grid", c.joint.penetration_grid);
   v("joint.background", c.joint.background);
@@ -395,12 +398,15 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("single.lbs_target_every", c.single.lbs_target_every);
   non_negative("single.frame_params_from", c.single.frame_params_from);
   non_negative("single.lr_frame_final", c.single.lr_frame_final);
+  non_negative("single.lr_frame_shared", c.single.lr_frame_shared);
+  non_negative("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
   non_negative("joint.lr_transl_final", c.joint.lr_transl_final);
   if (c.single.frame_optimizer != "dense" && c.single.frame_optimizer != "lazy")
     bad.push_back(fmt::format("'single.frame_optimizer' is \"{}\", expected \"dense\" or \"lazy\"", c.single.frame_optimizer));
 
-  if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre")
-    bad.push_back(fmt::format("'joint.contact' is \"{}\", expected \"translation\" or \"wrist_to_box_centre\"",
+  positive("joint.contact_reach", c.joint.contact_reach);
+  if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre" && c.joint.contact != "surface")
+    bad.push_back(fmt::format("'joint.contact' is \"{}\", expected \"translation\", \"wrist_to_box_centre\" or \"surface\"",
                               c.joint.contact));
   if (c.first_frame < 0) bad.push_back(fmt::format("'frames.first' is {}, expected >= 0", c.first_frame));
   if (c.frame_count == 0 || c.frame_count < -1)

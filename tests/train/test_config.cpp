@@ -113,6 +113,13 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
   EXPECT_NE(error_of({{"agents", {{"hand_gaussians", 0}}}}).find("'agents.hand_gaussians' is 0, expected > 0"),
             std::string::npos);
   EXPECT_NE(error_of({{"joint", {{"contact", "glue"}}}}).find("'joint.contact'"), std::string::npos);
+  EXPECT_NE(error_of({{"joint", {{"contact_reach", 0.0}}}}).find("'joint.contact_reach' is 0, expected > 0"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"single", {{"lr_frame_shared", -1e-3}}}}).find("'single.lr_frame_shared' is -0.001, expected >= 0"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"single", {{"lr_frame_shared_final", "x"}}}}).find("'single.lr_frame_shared_final'"),
+            std::string::npos);
+  EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
   EXPECT_NE(error_of({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
   EXPECT_NE(error_of({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"), std::string::npos);
   EXPECT_NE(error_of({{"agents", {{"appearance", {64, 0}}}}}).find("'agents.appearance' has width 0"), std::string::npos);

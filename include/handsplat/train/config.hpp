@@ -70,6 +70,11 @@ struct SingleStageConfig {
   // PyTorch steps the released code's per-frame tensors); "lazy": only the rows with a gradient step,
   // each with its own bias correction (SparseAdam), so a frame moves ~lr per visit.
   std::string frame_optimizer = "dense";
+  // Rate of the sequence-wide correction shared by every frame's parameters (train/frame_optimizer.hpp),
+  // stepped each iteration from the sampled frame's gradient; it decays log-linearly to
+  // lr_frame_shared_final when that is > 0. 0 = off (the paper and the released code have none).
+  double lr_frame_shared = 0.0;
+  double lr_frame_shared_final = 0.0;
   // Iteration from which the per-frame parameters move: before it only the Gaussians and the network
   // learn, so a pose is not pulled by an appearance that has not been learned yet. 0 = from the start.
   int frame_params_from = 0;
@@ -97,8 +102,12 @@ struct JointStageConfig {
   double lr_transl_final = 0.0;
   bool learn_global_orient = false;  // the released code also moves the hands' Φ
   double lr_global_orient = 1e-4;
-  std::string contact = "translation";  // "translation" (eq. 8) or "wrist_to_box_centre" (released code)
-  double contact_weight = 1.0;          // λ8
+  // "translation" (eq. 8), "wrist_to_box_centre" (released code) or "surface": the hand's nearest
+  // Gaussian centre pulled onto the object's surface when it is off it by less than contact_reach, and
+  // let go at contact (ops/loss/surface_contact_loss.hpp; pair it with penetration_weight).
+  std::string contact = "translation";
+  double contact_weight = 1.0;  // λ8
+  double contact_reach = 0.03;  // m, "surface" only
   // Penetration: λ Σ over the hands' posed Gaussian centres inside the object of the squared depth
   // below its surface (signed distance of the object's mesh, sampled on a grid), mean over the batch's
   // frames. Keeps eq. 8 from pulling correct hands into the object. 0 = off.
