@@ -33,4 +33,19 @@ void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& 
   }
 }
 
+void shared_offset_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
+                             ref::AdamStateD& state, double lr) {
+  if (width < 1 || values.size() % static_cast<size_t>(width) != 0 || grads.size() != values.size() ||
+      state.m.size() != static_cast<size_t>(width) || state.v.size() != static_cast<size_t>(width))
+    throw std::invalid_argument(fmt::format("shared_offset_adam_step: {} values of width {}, {} gradients, state {}/{}",
+                                            values.size(), width, grads.size(), state.m.size(), state.v.size()));
+  const size_t rows = values.size() / static_cast<size_t>(width);
+  std::vector<double> g(static_cast<size_t>(width), 0.0), offset(static_cast<size_t>(width), 0.0);
+  for (size_t r = 0; r < rows; ++r)
+    for (int c = 0; c < width; ++c) g[static_cast<size_t>(c)] += grads[r * static_cast<size_t>(width) + c];
+  ref::adam_step(offset, g, state, lr);
+  for (size_t r = 0; r < rows; ++r)
+    for (int c = 0; c < width; ++c) values[r * static_cast<size_t>(width) + c] += offset[static_cast<size_t>(c)];
+}
+
 }  // namespace handsplat::train

@@ -54,6 +54,12 @@ class SingleJob {
     }
     track_adam_.m.assign(model_.track.values.size(), 0.0);
     track_adam_.v.assign(model_.track.values.size(), 0.0);
+    if (const double lr = cfg_.single.lr_frame_shared; lr > 0) {
+      shared_schedule_.emplace(lr, cfg_.single.lr_frame_shared_final > 0 ? cfg_.single.lr_frame_shared_final : lr,
+                               std::max(cfg_.single.iterations, 1));
+      shared_adam_.m.assign(static_cast<size_t>(model_.track.width), 0.0);
+      shared_adam_.v.assign(static_cast<size_t>(model_.track.width), 0.0);
+    }
     if (spec.is_hand() && model_.net.decodes_lbs()) {
       if (spec.lbs_targets.size() != model_.size() * models::kNumJoints)
         throw std::invalid_argument(fmt::format("{}: {} LBS target floats, expected n*16 = {}", spec.name(),
@@ -162,6 +168,8 @@ class SingleJob {
         lazy_row_adam_step(model_.track.values, g_track, model_.track.width, track_adam_, row_steps_, lr);
       else
         ref::adam_step(model_.track.values, g_track, track_adam_, lr);
+      if (shared_schedule_)
+        shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_, (*shared_schedule_)(it));
     }
     return report;
   }
@@ -182,6 +190,11 @@ class SingleJob {
       std::vector<int64_t> rows(static_cast<size_t>(model_.track.frames), 0);
       std::copy(row_steps_.begin(), row_steps_.end(), rows.begin());
       a.put(p + "track_adam/row_steps", rows);
+    }
+    if (cfg_.single.lr_frame_shared > 0) {
+      a.put(p + "shared_adam/m", shared_adam_.m);
+      a.put(p + "shared_adam/v", shared_adam_.v);
+      a.put(p + "shared_adam/steps", std::vector<int64_t>{shared_adam_.step});
     }
     a.set_meta({{"stage", "single"},
                 {"agent", model_.name()},
@@ -209,6 +222,11 @@ class SingleJob {
       const auto rows = a.ints(p + "track_adam/row_steps", static_cast<size_t>(model_.track.frames));
       row_steps_.assign(rows.begin(), rows.end());
     }
+    if (cfg_.single.lr_frame_shared > 0) {
+      shared_adam_.m = a.doubles(p + "shared_adam/m", shared_adam_.m.size());
+      shared_adam_.v = a.doubles(p + "shared_adam/v", shared_adam_.v.size());
+      shared_adam_.step = static_cast<int>(a.ints(p + "shared_adam/steps", 1)[0]);
+    }
     done = a.meta().value("done", false);
     return a.meta().value("iteration", 0);
   }
@@ -225,9 +243,11 @@ class SingleJob {
   ops::GaussianReg reg_;
   ops::DeviceSum sum_;
   ops::LogLinearSchedule schedule_, frame_schedule_;
+  std::optional<ops::LogLinearSchedule> shared_schedule_;  // set when single.lr_frame_shared > 0
   std::vector<NamedTensor> tensors_;
   std::vector<std::unique_ptr<ops::Adam>> adams_;
   ref::AdamStateD track_adam_;
+  ref::AdamStateD shared_adam_;  // single.lr_frame_shared: the sequence-wide correction, [width]
   std::vector<int> row_steps_;  // single.frame_optimizer "lazy": steps taken by each frame's row
   // The released code's L_LBS targets at the current canonical centres (single.lbs_target_every).
   void refresh_lbs_targets() {

@@ -1,7 +1,8 @@
 // The per-frame parameters' lazy row Adam (include/handsplat/train/frame_optimizer.hpp) against the
 // dense reference step (ref::adam_step): identical when every row has a gradient every step; rows
 // without one keep their values and state; a row's first step is lr per coordinate (Adam's
-// bias-corrected m̂/√v̂ = sign g), however long it waited; bad shapes are refused.
+// bias-corrected m̂/√v̂ = sign g), however long it waited; bad shapes are refused. The shared
+// correction moves every row by one Adam step on the summed gradient, whichever row had it.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -13,6 +14,7 @@ namespace handsplat::test {
 namespace {
 
 using train::lazy_row_adam_step;
+using train::shared_offset_adam_step;
 
 constexpr int kWidth = 5, kRows = 4;
 
@@ -83,6 +85,43 @@ TEST(LazyRowAdam, RefusesMismatchedShapes) {
   EXPECT_THROW(lazy_row_adam_step(v, short_g, 5, state, steps, 1e-3), std::invalid_argument);
   auto small = zero_state(5);
   EXPECT_THROW(lazy_row_adam_step(v, g, 5, small, steps, 1e-3), std::invalid_argument);
+}
+
+TEST(SharedOffsetAdam, EveryRowMovesByOneAdamStepOfTheSummedGradient) {
+  std::mt19937 rng(7);
+  const size_t n = kWidth * kRows;
+  const std::vector<double> start = random_vector(n, rng, 1.0);
+  std::vector<double> values = start;
+  auto state = zero_state(kWidth);
+  // The reference: the offset s as its own Adam parameter, stepped on Σ_rows dL/d(row).
+  std::vector<double> offset(kWidth, 0.0);
+  auto offset_state = zero_state(kWidth);
+  for (int it = 0; it < 12; ++it) {
+    std::vector<double> g(n, 0.0);
+    const int row = it % kRows;  // one sampled frame per iteration, as stage 1 does
+    for (int c = 0; c < kWidth; ++c) g[static_cast<size_t>(row) * kWidth + c] = std::normal_distribution<double>(0.2, 1.0)(rng);
+    if (it == 5)  // two rows at once (a multi-frame step) sum
+      for (int c = 0; c < kWidth; ++c) g[static_cast<size_t>((row + 1) % kRows) * kWidth + c] = 0.5;
+    std::vector<double> summed(kWidth, 0.0);
+    for (size_t i = 0; i < n; ++i) summed[i % kWidth] += g[i];
+    ref::adam_step(offset, summed, offset_state, 1e-2);
+    shared_offset_adam_step(values, g, kWidth, state, 1e-2);
+  }
+  // values = start + s for every row, to rounding of the per-step additions (12 steps of ~1e-2).
+  for (size_t i = 0; i < n; ++i) EXPECT_NEAR(values[i] - start[i], offset[i % kWidth], 1e-14) << i;
+  EXPECT_EQ(state.step, 12);
+}
+
+TEST(SharedOffsetAdam, NoGradientMeansNoFirstStepAndBadShapesAreRefused) {
+  std::vector<double> v(10, 1.0), g(10, 0.0);
+  auto state = zero_state(5);
+  shared_offset_adam_step(v, g, 5, state, 1e-3);  // m = 0: Adam's step is 0/(0 + ε) = 0
+  EXPECT_EQ(v, std::vector<double>(10, 1.0));
+  EXPECT_THROW(shared_offset_adam_step(v, g, 3, state, 1e-3), std::invalid_argument);  // 10 % 3
+  auto wide = zero_state(10);
+  EXPECT_THROW(shared_offset_adam_step(v, g, 5, wide, 1e-3), std::invalid_argument);  // state is [width]
+  std::vector<double> short_g(9, 0.0);
+  EXPECT_THROW(shared_offset_adam_step(v, short_g, 5, state, 1e-3), std::invalid_argument);
 }
 
 }  // namespace
