@@ -15,6 +15,7 @@
 #include "handsplat/ops/loss/contact_loss.hpp"
 #include "handsplat/ops/loss/penetration_loss.hpp"
 #include "handsplat/ops/loss/sdf_grid.hpp"
+#include "handsplat/ops/loss/surface_contact_loss.hpp"
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/ref/optim/adam.hpp"
@@ -77,7 +78,7 @@ class JointJob {
       v.adam.v.assign(T3, 0.0);
     }
     if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
-    if (object_ >= 0 && cfg_.joint.penetration_weight > 0 && !hands_.empty()) build_sdf();
+    if (object_ >= 0 && (cfg_.joint.penetration_weight > 0 || surface_contact()) && !hands_.empty()) build_sdf();
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
@@ -105,7 +106,7 @@ class JointJob {
     const int H = seq.intrinsics.height, W = seq.intrinsics.width, T = seq.num_frames();
     for (auto& v : vectors_) v.grad.assign(static_cast<size_t>(T) * 3, 0.0);
     ImageTermValues image_sum;
-    double penetration = 0;
+    double penetration = 0, surface = 0;
     const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
     std::vector<int> batch;
     for (int slot = 0; slot < B; ++slot) {
@@ -131,7 +132,7 @@ class JointJob {
       }
       // dL_penetration/dμ of each hand's rows (empty when the term is off).
       std::vector<std::vector<double>> v_pen(agents_.size());
-      if (sdf_) penetration += penetration_frame(t, posed_means, v_pen);
+      if (sdf_) penetration += sdf_terms_frame(t, posed_means, v_pen, surface);
       v_color_.resize(ctx_, static_cast<size_t>(3) * H * W);
       v_color_.fill(q_, 0.f);
       if (images_.has_silhouette()) {
@@ -171,10 +172,11 @@ class JointJob {
     ops::LossReport report;
     report.iteration = it;
     images_.report(image_sum, 1.0 / B, report);
-    if (object_ >= 0 && cfg_.joint.contact_weight > 0) report.add("contact", contact(batch), 1.0);
+    if (object_ >= 0 && cfg_.joint.contact_weight > 0)
+      report.add("contact", surface_contact() ? surface : contact(batch), 1.0);
     // Unweighted: the mean over the batch's frames of Σ relu(−d)² (m²), weight λ; each frame's gradient
     // goes into its own Γ, as the image terms' do.
-    if (sdf_) report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
+    if (sdf_ && cfg_.joint.penetration_weight > 0) report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
     report.check_finite();
     for (auto& v : vectors_)
       for (size_t i = 0; i < v.grad.size(); ++i)
@@ -236,8 +238,12 @@ class JointJob {
         obj->mesh.num_faces(), sdf_->nodes()[0], sdf_->nodes()[1], sdf_->nodes()[2], sdf_->spacing() * 1e3, ms));
   }
 
-  // λ-free Σ relu(−d)² of every hand's posed centres in frame t; v_pen[i] receives λ·d/dμ of hand i's rows.
-  double penetration_frame(int t, const float* means, std::vector<std::vector<double>>& v_pen) const {
+  bool surface_contact() const { return cfg_.joint.contact == "surface"; }
+
+  // The terms on the object's signed distance in frame t: returns the λ-free Σ relu(−d)² of every hand's
+  // posed centres; adds the weighted surface contact (joint.contact "surface") to `surface`; v_pen[i]
+  // receives the d/dμ of both, weights included, for hand i's rows.
+  double sdf_terms_frame(int t, const float* means, std::vector<std::vector<double>>& v_pen, double& surface) const {
     const AgentModel& obj = *agents_[object_];
     const auto A = obj.transforms(t);  // [s R | Γ_o], row-major 3x4
     ops::PenetrationInput in;
@@ -250,9 +256,17 @@ class JointJob {
     double sum = 0;
     for (size_t h : hands_) {
       in.points.assign(means + off[h] * 3, means + off[h + 1] * 3);
-      auto r = ops::penetration_loss(*sdf_, in, {cfg_.joint.penetration_weight});
-      sum += r.value / cfg_.joint.penetration_weight;
-      v_pen[h] = std::move(r.points);
+      v_pen[h].assign(in.points.size(), 0.0);
+      if (cfg_.joint.penetration_weight > 0) {
+        auto r = ops::penetration_loss(*sdf_, in, {cfg_.joint.penetration_weight});
+        sum += r.value / cfg_.joint.penetration_weight;
+        v_pen[h] = std::move(r.points);
+      }
+      if (surface_contact() && cfg_.joint.contact_weight > 0) {
+        const auto r = ops::surface_contact_loss(*sdf_, in, {cfg_.joint.contact_weight, cfg_.joint.contact_reach});
+        surface += r.value;
+        for (size_t k = 0; k < r.points.size(); ++k) v_pen[h][k] += r.points[k];
+      }
     }
     return sum;
   }

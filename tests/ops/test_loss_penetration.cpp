@@ -1,8 +1,10 @@
-// The signed-distance grid (host/ops/loss/sdf_grid.cpp) and the penetration term
-// (host/ops/loss/penetration_loss.cpp): node values against analytic box SDFs, signs of the cylinder,
+// The signed-distance grid (host/ops/loss/sdf_grid.cpp), the penetration term
+// (host/ops/loss/penetration_loss.cpp) and the surface contact term (surface_contact_loss.cpp): node values against analytic box SDFs, signs of the cylinder,
 // the bottle's coarse initial mesh and the bundled sample's mesh file (the volume the signs enclose
 // against the mesh's own volume), sample()'s gradient and the loss's dL/dx against central finite
-// differences, exactly zero outside, empty input, non-finite input refused by name.
+// differences, exactly zero outside, empty input, non-finite input refused by name; the contact term's
+// value at the brute-force nearest point, its gradient against a finite-difference shift of the whole
+// hand (what Γ does), and exactly zero at contact, inside and beyond its reach.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -17,6 +19,7 @@
 #include "handsplat/models/object_shapes.hpp"
 #include "handsplat/ops/loss/penetration_loss.hpp"
 #include "handsplat/ops/loss/sdf_grid.hpp"
+#include "handsplat/ops/loss/surface_contact_loss.hpp"
 #include "support/source_dir.hpp"
 #include "support/temp_dir.hpp"
 
@@ -403,6 +406,123 @@ TEST(LossPenetration, NonFiniteInputIsRefusedByName) {
   expect_error(in, "scale is 0");
   EXPECT_THROW(penetration_loss(SdfGrid(), c.input), std::invalid_argument);
   EXPECT_THROW(c.grid.sample({std::nan(""), 0, 0}), std::invalid_argument);
+}
+
+// A hand-sized cluster of points off the posed blob's +x side: canonical radius 0.09-0.12 m (the blob's
+// extends to 0.055 x 1.3 at most, as PointsOutsideGiveExactlyZero uses), on posed_case's 2^-14 m lattice.
+PosedCase hand_beside_blob(int n, unsigned seed) {
+  PosedCase c = posed_case(0, seed);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> spread(-0.3, 0.3), radius(0.09, 0.12);
+  for (int i = 0; i < n; ++i) {
+    const Vec3 y = radius(rng) * Vec3(1.0, spread(rng), spread(rng)).normalized();
+    const Vec3 x = c.input.scale * c.input.rotation * y + c.input.translation;
+    for (int a = 0; a < 3; ++a) c.input.points.push_back(static_cast<float>(std::round(x[a] * 16384) / 16384));
+  }
+  return c;
+}
+
+double world_distance(const PosedCase& c, const std::vector<float>& pts, size_t i) {
+  const Vec3 x(pts[i * 3], pts[i * 3 + 1], pts[i * 3 + 2]);
+  return c.input.scale * c.grid.sample(c.input.rotation.transpose() * (x - c.input.translation) / c.input.scale).distance;
+}
+
+TEST(LossSurfaceContact, ValueAndGradientAreTheNearestPointsAlone) {
+  const auto c = hand_beside_blob(200, 12);
+  const SurfaceContactOptions opt{4.0, 0.2};
+  const auto r = surface_contact_loss(c.grid, c.input, opt);
+  size_t best = 0;
+  for (size_t i = 0; i * 3 < c.input.points.size(); ++i)
+    if (world_distance(c, c.input.points, i) < world_distance(c, c.input.points, best)) best = i;
+  const double d = world_distance(c, c.input.points, best);
+  ASSERT_GT(d, 0.005);  // the case is what it claims: every point off the surface, within reach
+  ASSERT_LT(d, opt.reach);
+  EXPECT_EQ(r.nearest_index, static_cast<int>(best));
+  EXPECT_NEAR(r.nearest, d, 1e-15);  // the same sample; only the scale's rounding differs
+  EXPECT_NEAR(r.value, opt.weight * d * d, 1e-15);
+  for (size_t i = 0; i * 3 < c.input.points.size(); ++i)
+    for (int a = 0; a < 3; ++a)
+      if (i != best) ASSERT_EQ(r.points[i * 3 + a], 0.0) << "point " << i;
+}
+
+TEST(LossSurfaceContact, GradientMatchesFiniteDifferencesOfAShiftedHand) {
+  int checked = 0;
+  for (unsigned seed = 20; seed < 30; ++seed) {
+    const auto c = hand_beside_blob(60, seed);
+    const SurfaceContactOptions opt{3.0, 0.2};
+    const auto r = surface_contact_loss(c.grid, c.input, opt);
+    Vec3 grad_shift = Vec3::Zero();  // dL/dΓ: every point moves with the hand
+    for (size_t i = 0; i * 3 < r.points.size(); ++i)
+      for (int a = 0; a < 3; ++a) grad_shift[a] += r.points[i * 3 + a];
+    const float step = 1.0f / 65536;
+    for (int a = 0; a < 3; ++a) {
+      auto hi = c.input, lo = c.input;
+      for (size_t i = 0; i * 3 < c.input.points.size(); ++i) hi.points[i * 3 + a] += step, lo.points[i * 3 + a] -= step;
+      const auto rp = surface_contact_loss(c.grid, hi, opt), rm = surface_contact_loss(c.grid, lo, opt);
+      if (rp.nearest_index != r.nearest_index || rm.nearest_index != r.nearest_index) continue;  // the minimum's kink
+      const double fd = (rp.value - rm.value) / (2.0 * step);
+      // Skip the steps whose nearest point crosses a cell face of the interpolant.
+      if (std::abs(fd - grad_shift[a]) > 1e-4 * std::abs(fd) + 1e-9) {
+        const Vec3 x(c.input.points[r.nearest_index * 3], c.input.points[r.nearest_index * 3 + 1],
+                     c.input.points[r.nearest_index * 3 + 2]);
+        const Vec3 u = (c.input.rotation.transpose() * (x - c.input.translation) / c.input.scale - c.grid.origin()) /
+                       c.grid.spacing();
+        const double frac = u[0] - std::floor(u[0]), fy = u[1] - std::floor(u[1]), fz = u[2] - std::floor(u[2]);
+        ASSERT_TRUE(std::min({frac, 1 - frac, fy, 1 - fy, fz, 1 - fz}) < 1e-3)
+            << "seed " << seed << " axis " << a << ": " << grad_shift[a] << " vs " << fd;
+        continue;
+      }
+      checked += fd != 0;
+    }
+  }
+  EXPECT_GT(checked, 20);
+}
+
+TEST(LossSurfaceContact, LetsGoAtContactInsideAndBeyondReach) {
+  auto c = hand_beside_blob(50, 31);
+  // Beyond reach: a reach just short of the nearest point's distance lets the whole hand go.
+  const double nearest = surface_contact_loss(c.grid, c.input, {10.0, 1.0}).nearest;
+  ASSERT_GT(nearest, 0.002);
+  auto far = surface_contact_loss(c.grid, c.input, {10.0, 0.99 * nearest});
+  EXPECT_EQ(far.value, 0.0);
+  EXPECT_GT(surface_contact_loss(c.grid, c.input, {10.0, 1.01 * nearest}).value, 0.0);
+  for (double g : far.points) ASSERT_EQ(g, 0.0);
+  // One point inside the object: contact made, the penetration term's business.
+  const Vec3 inside = c.input.scale * c.input.rotation * Vec3(0.02, 0, 0) + c.input.translation;
+  for (int a = 0; a < 3; ++a) c.input.points.push_back(static_cast<float>(inside[a]));
+  const auto in = surface_contact_loss(c.grid, c.input, {10.0, 0.2});
+  EXPECT_LT(in.nearest, 0.0);
+  EXPECT_EQ(in.value, 0.0);
+  for (double g : in.points) ASSERT_EQ(g, 0.0);
+  // No points: nothing to pull.
+  const auto none = surface_contact_loss(c.grid, posed_case(0, 32).input);
+  EXPECT_EQ(none.value, 0.0);
+  EXPECT_EQ(none.nearest_index, -1);
+  EXPECT_TRUE(std::isinf(none.nearest));
+}
+
+TEST(LossSurfaceContact, BadInputIsRefusedByName) {
+  auto c = hand_beside_blob(3, 33);
+  auto expect_error = [&](const PenetrationInput& in, const SurfaceContactOptions& opt, const std::string& want) {
+    try {
+      surface_contact_loss(c.grid, in, opt);
+      ADD_FAILURE() << "expected an error containing " << want;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+    }
+  };
+  auto in = c.input;
+  in.points[4] = std::numeric_limits<float>::quiet_NaN();
+  expect_error(in, {}, "points[1] = (");
+  in = c.input;
+  in.points.pop_back();
+  expect_error(in, {}, "points has 8 floats, expected n*3");
+  expect_error(c.input, {1.0, 0.0}, "reach is 0");
+  expect_error(c.input, {-1.0, 0.03}, "weight is -1");
+  in = c.input;
+  in.scale = std::numeric_limits<double>::infinity();
+  expect_error(in, {}, "scale is inf");
+  EXPECT_THROW(surface_contact_loss(SdfGrid(), c.input), std::invalid_argument);
 }
 
 TEST(SdfGrid, BadMeshesAndOptionsAreRefused) {
