@@ -12,7 +12,7 @@ endfunction()
 
 # Tests of these areas open an OpenCL device and carry the label `device` besides their area:
 # tools/quickstart runs `ctest -L device` once more on every other platform it finds.
-set(HANDSPLAT_DEVICE_AREAS cl cli ops train)
+set(HANDSPLAT_DEVICE_AREAS cl cli ops train batch)
 
 # handsplat_area_tests(<area>): every tests/<area>/test_<name>.cpp becomes the CTest `<area>.<name>`,
 # linked against the whole library. A file name listed in SLOW gets the `slow` label.
@@ -61,7 +61,7 @@ function(handsplat_oclgrind_test name filter)
                        ENVIRONMENT "HANDSPLAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};HANDSPLAT_DEVICE=;XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/oclgrind_cache/${cache_tag}")
 endfunction()
 
-foreach(area IN ITEMS cl ref io models ops eval train cli tools)
+foreach(area IN ITEMS cl ref io models ops eval train batch cli tools)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})
   endif()

@@ -23,5 +23,8 @@ void register_render(CLI::App& app, GlobalOptions& global, Action& action);
 void register_evaluate(CLI::App& app, GlobalOptions& global, Action& action);
 void register_synth(CLI::App& app, GlobalOptions& global, Action& action);
 void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action);
+// Many sequences: cmd_batch.cpp, cmd_report.cpp (issue 16).
+void register_batch(CLI::App& app, GlobalOptions& global, Action& action);
+void register_report(CLI::App& app, GlobalOptions& global, Action& action);
 
 }  // namespace handsplat::cli

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   handsplat::cli::register_evaluate(app, global, action);
   handsplat::cli::register_synth(app, global, action);
   handsplat::cli::register_reconstruct(app, global, action);
+  handsplat::cli::register_batch(app, global, action);
+  handsplat::cli::register_report(app, global, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

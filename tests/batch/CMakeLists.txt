@@ -1,0 +1,1 @@
+handsplat_area_tests(batch)
