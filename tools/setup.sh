@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev libnanoflann-dev
   python3 python3-numpy python3-scipy python3-torch
+  slurm-wlm munge # tests/batch/test_slurm_array.py starts a single-node SLURM of its own (tools/slurm/)
 )
 
 missing=()
