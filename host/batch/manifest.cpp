@@ -55,8 +55,9 @@ train::TrainConfig base_config(const nlohmann::json& j, const std::string& file,
                                std::string& described) {
   const bool has_profile = j.contains("profile"), has_config = j.contains("config");
   if (has_profile == has_config)
-    fail(file, has_profile ? "give either 'profile' or 'config', not both"
-                           : "no base configuration: give 'profile' (paper, released, fast) or 'config' (a file or an object)");
+    fail(file, has_profile
+                   ? "give either 'profile' or 'config', not both"
+                   : "no base configuration: give 'profile' (paper, released, fast) or 'config' (a file or an object)");
   if (has_profile) {
     const std::string name = string_field(j, "profile", file);
     described = "profile " + name;
@@ -102,7 +103,8 @@ Manifest parse_manifest(const nlohmann::json& j, const fs::path& file_path, cons
   if (!j.contains("sequences")) fail(file, "no field 'sequences' (expected an array of {\"name\", \"path\"} entries)");
   const auto& seqs = j["sequences"];
   if (!seqs.is_array() || seqs.empty())
-    fail(file, fmt::format("field 'sequences' is {}, expected a non-empty array", seqs.is_array() ? "an empty array" : found(seqs)));
+    fail(file, fmt::format("field 'sequences' is {}, expected a non-empty array",
+                           seqs.is_array() ? "an empty array" : found(seqs)));
 
   std::set<std::string> names;
   for (size_t i = 0; i < seqs.size(); ++i) {
@@ -124,20 +126,24 @@ Manifest parse_manifest(const nlohmann::json& j, const fs::path& file_path, cons
     }
     if (!valid_name(s.name))
       fail(where, fmt::format("name \"{}\" cannot be a folder name, expected letters, digits, '.', '_' or '-' "
-                              "(starting with a letter or digit)", s.name));
+                              "(starting with a letter or digit)",
+                              s.name));
     if (!names.insert(s.name).second)
-      fail(where, fmt::format("name \"{}\" is used by an earlier entry; every sequence needs its own output folder", s.name));
+      fail(where,
+           fmt::format("name \"{}\" is used by an earlier entry; every sequence needs its own output folder", s.name));
     if (e.contains("ground_truth")) s.ground_truth = resolve(base_dir, string_field(e, "ground_truth", where));
     if (e.contains("config")) {
       const auto& o = e["config"];
-      if (!o.is_object()) fail(where, fmt::format("field 'config' is {}, expected an object of configuration fields", found(o)));
+      if (!o.is_object())
+        fail(where, fmt::format("field 'config' is {}, expected an object of configuration fields", found(o)));
       if (o.contains("profile"))
         fail(where, "field 'config.profile': a sequence overrides fields of the base configuration, not its profile");
       s.overrides = o;
       // Overrides in the file's nesting; nulls would delete a field in a merge patch, so they are refused
       // by config_from_json's type check instead (a null is no integer, string, ...).
       nlohmann::json merged = base_json;
-      std::function<void(nlohmann::json&, const nlohmann::json&)> overlay = [&](nlohmann::json& dst, const nlohmann::json& src) {
+      std::function<void(nlohmann::json&, const nlohmann::json&)> overlay = [&](nlohmann::json& dst,
+                                                                                const nlohmann::json& src) {
         for (auto it = src.begin(); it != src.end(); ++it) {
           if (it->is_object() && dst.contains(it.key()) && dst[it.key()].is_object())
             overlay(dst[it.key()], *it);

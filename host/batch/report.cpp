@@ -32,10 +32,14 @@ struct Column {
   std::string metric, header;
   int decimals;
 };
-const std::vector<Column> kColumns = {{"cd_h", "CD_h (cm²)", 2}, {"cd", "CD (cm²)", 2},     {"f5", "F5 (%)", 1},
-                                      {"f10", "F10 (%)", 1},     {"mpjpe", "MPJPE (mm)", 2}};
-const std::map<std::string, std::string> kStageTitles = {
-    {"joint", "After stage 2 (joint): the result"}, {"single", "After stage 1 (single)"}, {"initial", "Initial estimate"}};
+const std::vector<Column> kColumns = {{"cd_h", "CD_h (cm²)", 2},
+                                      {"cd", "CD (cm²)", 2},
+                                      {"f5", "F5 (%)", 1},
+                                      {"f10", "F10 (%)", 1},
+                                      {"mpjpe", "MPJPE (mm)", 2}};
+const std::map<std::string, std::string> kStageTitles = {{"joint", "After stage 2 (joint): the result"},
+                                                         {"single", "After stage 1 (single)"},
+                                                         {"initial", "Initial estimate"}};
 
 std::string cell(const std::optional<double>& v, int decimals) {
   return v ? fmt::format("{:.{}f}", *v, decimals) : std::string("–");
@@ -117,7 +121,8 @@ nlohmann::json to_json(const BatchReport& r) {
   for (const auto& s : r.sequences) {
     nlohmann::json metrics = nlohmann::json::object();
     for (const auto& stage : kReportStages)
-      for (const auto& metric : kReportMetrics) metrics[stage][metric] = value_or_null(number_at(s.metrics, stage, metric));
+      for (const auto& metric : kReportMetrics)
+        metrics[stage][metric] = value_or_null(number_at(s.metrics, stage, metric));
     seqs.push_back({{"name", s.name},
                     {"state", s.state},
                     {"error", s.error.empty() ? nlohmann::json() : nlohmann::json(s.error)},
@@ -162,13 +167,15 @@ std::string format_markdown(const BatchReport& r) {
       ++done;
       out += fmt::format("| {} |", s.name);
       // fmt rather than " " + ... + " |": GCC 12 warns falsely (-Wrestrict) on the concatenation.
-      for (const auto& c : kColumns) out += fmt::format(" {} |", cell(number_at(s.metrics, stage, c.metric), c.decimals));
+      for (const auto& c : kColumns)
+        out += fmt::format(" {} |", cell(number_at(s.metrics, stage, c.metric), c.decimals));
       out += fmt::format(" {} |\n", cell(s.wall_seconds, 1));
     }
     out += fmt::format("| **mean** ({}) |", done);
     for (const auto& c : kColumns) {
       const MeanValue& m = r.means.at(stage).at(c.metric);
-      out += fmt::format(" **{}**{} |", cell(m.mean, c.decimals), m.count < done ? fmt::format(" (n {})", m.count) : "");
+      out +=
+          fmt::format(" **{}**{} |", cell(m.mean, c.decimals), m.count < done ? fmt::format(" (n {})", m.count) : "");
     }
     out += fmt::format(" **{}** |\n", cell(r.wall_seconds.mean, 1));
   }

@@ -102,10 +102,15 @@ BatchResult run_batch(const Manifest& m, const BatchOptions& o) {
     }
     if (previous && previous->state == State::kDone) {
       outcome.result = "skipped";
-      const std::string diff = config_difference(out, s.config);
-      if (!diff.empty())
-        outcome.message = fmt::format("finished with another configuration (first difference at '{}'); remove {} to run it again",
-                                      diff, out.string());
+      try {
+        const std::string diff = config_difference(out, s.config);
+        if (!diff.empty())
+          outcome.message =
+              fmt::format("finished with another configuration (first difference at '{}'); remove {} to run it again",
+                          diff, out.string());
+      } catch (const std::exception& e) {
+        outcome.message = e.what();  // an unreadable summary.json is said, but the done status is what counts
+      }
       fmt::print("{}: finished earlier, skipped{}\n", tag, outcome.message.empty() ? "" : " (" + outcome.message + ")");
       std::fflush(stdout);
       result.outcomes.push_back(outcome);
@@ -125,11 +130,14 @@ BatchResult run_batch(const Manifest& m, const BatchOptions& o) {
     const bool finished_run = fs::exists(out / "summary.json");
     const bool resume = !finished_run && fs::exists(out / "config.json") && fs::exists(out / "run.json");
     fmt::print("{}: {}\n", tag,
-               finished_run ? "training finished earlier; scoring it" : resume ? "resuming from its checkpoints" : "starting");
+               finished_run ? "training finished earlier; scoring it"
+               : resume     ? "resuming from its checkpoints"
+                            : "starting");
     std::fflush(stdout);
     if (resume) outcome.message = "resumed";
     try {
-      if (!fs::is_directory(s.path)) throw std::runtime_error(fmt::format("{}: the sequence folder does not exist", s.path.string()));
+      if (!fs::is_directory(s.path))
+        throw std::runtime_error(fmt::format("{}: the sequence folder does not exist", s.path.string()));
       if (!s.ground_truth.empty() && !fs::is_directory(s.ground_truth))
         throw std::runtime_error(fmt::format("{}: the ground-truth folder does not exist", s.ground_truth.string()));
       if (!finished_run) {
@@ -165,15 +173,17 @@ BatchResult run_batch(const Manifest& m, const BatchOptions& o) {
     } catch (const std::exception& e) {
       st.state = State::kFailed;
       st.error = e.what();
+      // reconstruct's resume errors speak of its own options; here the remedy is the folder.
+      if (resume)
+        st.error += fmt::format(" [while resuming {}: remove that folder to start the sequence afresh]", out.string());
       outcome.result = "failed";
-      outcome.message = e.what();
+      outcome.message = st.error;
     }
     outcome.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     st.wall_seconds += outcome.seconds;
     st.finished = utc_now();
     write_status(out, st);
-    fmt::print("{}: {} in {:.1f} s{}\n", tag, outcome.result, outcome.seconds,
-               st.error.empty() ? "" : ": " + st.error);
+    fmt::print("{}: {} in {:.1f} s{}\n", tag, outcome.result, outcome.seconds, st.error.empty() ? "" : ": " + st.error);
     std::fflush(stdout);
     result.outcomes.push_back(outcome);
   }

@@ -45,10 +45,14 @@ std::string host_name() {
 
 const char* state_name(State s) {
   switch (s) {
-    case State::kRunning: return "running";
-    case State::kDone: return "done";
-    case State::kFailed: return "failed";
-    case State::kInterrupted: return "interrupted";
+    case State::kRunning:
+      return "running";
+    case State::kDone:
+      return "done";
+    case State::kFailed:
+      return "failed";
+    case State::kInterrupted:
+      return "interrupted";
   }
   return "?";
 }
@@ -80,7 +84,8 @@ nlohmann::json to_json(const SequenceStatus& s) {
 
 SequenceStatus status_from_json(const nlohmann::json& j, const std::string& source) {
   if (!j.is_object() || j.value("format", std::string()) != kStatusFormat)
-    throw std::runtime_error(fmt::format("{}: not a batch status file (expected \"format\": \"{}\")", source, kStatusFormat));
+    throw std::runtime_error(
+        fmt::format("{}: not a batch status file (expected \"format\": \"{}\")", source, kStatusFormat));
   SequenceStatus s;
   s.name = field<std::string>(j, "name", source, "a string");
   s.sequence = field<std::string>(j, "sequence", source, "a string");
@@ -91,8 +96,10 @@ SequenceStatus status_from_json(const nlohmann::json& j, const std::string& sour
   for (State c : {State::kRunning, State::kDone, State::kFailed, State::kInterrupted})
     if (state == state_name(c)) s.state = c, known = true;
   if (!known)
-    throw std::runtime_error(fmt::format("{}: field 'state' is \"{}\", expected running, done, failed or interrupted", source, state));
-  if (j.contains("error") && !j["error"].is_null()) s.error = field<std::string>(j, "error", source, "a string or null");
+    throw std::runtime_error(
+        fmt::format("{}: field 'state' is \"{}\", expected running, done, failed or interrupted", source, state));
+  if (j.contains("error") && !j["error"].is_null())
+    s.error = field<std::string>(j, "error", source, "a string or null");
   s.attempts = field<int>(j, "attempts", source, "an integer");
   s.wall_seconds = field<double>(j, "wall_seconds", source, "a number");
   s.started = j.value("started", std::string());
@@ -100,7 +107,8 @@ SequenceStatus status_from_json(const nlohmann::json& j, const std::string& sour
   s.host = j.value("host", std::string());
   s.metrics = j.contains("metrics") ? j["metrics"] : nlohmann::json();
   if (!s.metrics.is_null() && !s.metrics.is_object())
-    throw std::runtime_error(fmt::format("{}: field 'metrics' is {}, expected an object or null", source, s.metrics.dump()));
+    throw std::runtime_error(
+        fmt::format("{}: field 'metrics' is {}, expected an object or null", source, s.metrics.dump()));
   return s;
 }
 
@@ -118,14 +126,17 @@ void write_status(const fs::path& dir, const SequenceStatus& s) {
 void write_batch_index(const fs::path& root, const Manifest& m) {
   nlohmann::json seqs = nlohmann::json::array();
   for (const auto& s : m.sequences)
-    seqs.push_back({{"name", s.name},
-                    {"path", s.path.string()},
-                    {"ground_truth", s.ground_truth.empty() ? nlohmann::json() : nlohmann::json(s.ground_truth.string())}});
-  const nlohmann::json j = {{"format", kBatchFormat},
-                            {"version", 1},
-                            {"manifest", m.file.empty() ? nlohmann::json() : nlohmann::json(fs::absolute(m.file).lexically_normal().string())},
-                            {"base", m.base},
-                            {"sequences", seqs}};
+    seqs.push_back(
+        {{"name", s.name},
+         {"path", s.path.string()},
+         {"ground_truth", s.ground_truth.empty() ? nlohmann::json() : nlohmann::json(s.ground_truth.string())}});
+  const nlohmann::json j = {
+      {"format", kBatchFormat},
+      {"version", 1},
+      {"manifest",
+       m.file.empty() ? nlohmann::json() : nlohmann::json(fs::absolute(m.file).lexically_normal().string())},
+      {"base", m.base},
+      {"sequences", seqs}};
   fs::create_directories(root);
   io::write_file_atomically(root / kBatchFile, j.dump(2) + "\n");
 }
@@ -143,7 +154,8 @@ std::optional<BatchIndex> read_batch_index(const fs::path& root) {
   if (!j.contains("sequences") || !j["sequences"].is_array())
     throw std::runtime_error(fmt::format("{}: field 'sequences' missing or not an array", source));
   for (size_t i = 0; i < j["sequences"].size(); ++i)
-    b.names.push_back(field<std::string>(j["sequences"][i], "name", fmt::format("{}: sequences[{}]", source, i), "a string"));
+    b.names.push_back(
+        field<std::string>(j["sequences"][i], "name", fmt::format("{}: sequences[{}]", source, i), "a string"));
   return b;
 }
 

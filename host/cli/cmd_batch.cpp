@@ -64,7 +64,8 @@ void register_batch(CLI::App& app, GlobalOptions& global, Action& action) {
       batch::BatchOptions bo;
       bo.root = !o->out.empty() ? std::filesystem::path(o->out) : m.output;
       if (bo.root.empty())
-        throw std::runtime_error(fmt::format("{}: no output root: give --out ROOT or \"output\" in the manifest", o->manifest));
+        throw std::runtime_error(
+            fmt::format("{}: no output root: give --out ROOT or \"output\" in the manifest", o->manifest));
       if (o->list) {
         fmt::print("{}", batch::list_entries(m, bo.root));
         return 0;
@@ -82,8 +83,8 @@ void register_batch(CLI::App& app, GlobalOptions& global, Action& action) {
       std::string counts;
       for (const char* what : {"done", "skipped", "failed", "interrupted", "not run"})
         if (const int n = r.count(what)) counts += fmt::format("{}{} {}", counts.empty() ? "" : ", ", n, what);
-      fmt::print("batch: {} of {} sequences: {}; report: handsplat report {}\n", r.outcomes.size(), m.sequences.size(), counts,
-                 bo.root.string());
+      fmt::print("batch: {} of {} sequences: {}; report: handsplat report {}\n", r.outcomes.size(), m.sequences.size(),
+                 counts, bo.root.string());
       if (r.interrupted) fmt::print(stderr, "handsplat: batch interrupted; run the same command again to continue\n");
       return r.exit_code();
     };

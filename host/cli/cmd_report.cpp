@@ -23,7 +23,8 @@ struct ReportCliOptions {
 
 void register_report(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
   auto o = std::make_shared<ReportCliOptions>();
-  auto* cmd = app.add_subcommand("report", "Tabulate a batch's output root: metrics per sequence and stage, means, failures");
+  auto* cmd =
+      app.add_subcommand("report", "Tabulate a batch's output root: metrics per sequence and stage, means, failures");
   cmd->add_option("ROOT", o->root, "Output root of `handsplat batch`")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--json", o->json, "Also write the report as JSON to this file");
   cmd->add_option("--markdown", o->markdown, "Also write the Markdown tables to this file");

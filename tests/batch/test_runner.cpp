@@ -171,6 +171,16 @@ TEST_F(Batch, RunsSkipsRecordsFailuresResumesAndReports) {
   // a's metrics are the ones its own run wrote.
   EXPECT_EQ(status("a").metrics, read_json(out / "a" / "summary.json")["metrics"]);
 
+  // 3b. The manifest now gives a another configuration: a is still skipped, and the skip says so.
+  json changed = manifest_json(dir_->path(), false);
+  changed["sequences"][0]["config"] = {{"single", {{"iterations", 9}}}};
+  o = options();
+  o.index = 0;
+  r = batch::run_batch(batch::parse_manifest(changed, dir_->path() / "m.json", dir_->path()), o);
+  EXPECT_EQ(results(r), (V{"a:skipped"}));
+  EXPECT_NE(r.outcomes[0].message.find("first difference at '/single/iterations'"), std::string::npos)
+      << r.outcomes[0].message;
+
   // 4. A stop request before anything runs: nothing runs, and batch.json now lists d too.
   std::atomic<bool> stop{true};
   o = options();
@@ -202,8 +212,9 @@ TEST_F(Batch, RunsSkipsRecordsFailuresResumesAndReports) {
   EXPECT_EQ(j["sequences"][1]["metrics"], json());  // a failed sequence has no scores
   EXPECT_EQ(j["means"]["joint"]["cd_h"]["count"], 2);
   const std::string md = batch::format_markdown(report);
-  for (const std::string want : {"4 sequences: 2 done, 1 failed, 1 missing", "## After stage 2 (joint): the result",
-                                 "## Initial estimate", "| **mean** (2) |", "| broken | failed | 2 |", "| d | missing | 0 | – |"})
+  for (const std::string want :
+       {"4 sequences: 2 done, 1 failed, 1 missing", "## After stage 2 (joint): the result", "## Initial estimate",
+        "| **mean** (2) |", "| broken | failed | 2 |", "| d | missing | 0 | – |"})
     EXPECT_NE(md.find(want), std::string::npos) << "want '" << want << "' in:\n" << md;
   EXPECT_NE(md.find(fmt::format("| a | {:.2f} |", a_metrics["joint"]["cd_h"].get<double>())), std::string::npos) << md;
 }

@@ -159,8 +159,11 @@ PartitionName=test Nodes=ALL Default=YES MaxTime=INFINITE State=UP
              f"{tail(os.path.join(t, 'slurmd.log'))}")
 
     def stop(self):
-        subprocess.run([shutil.which("scancel", path=SEARCH) or "scancel", "--user=root"], env=self.env,
-                       capture_output=True)
+        try:
+            subprocess.run([shutil.which("scancel", path=SEARCH) or "scancel", "--user=root"], env=self.env,
+                           capture_output=True, timeout=15)
+        except (OSError, subprocess.TimeoutExpired):
+            pass
         for _, p in reversed(self.procs):
             if p.poll() is None:
                 p.terminate()

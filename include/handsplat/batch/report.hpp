@@ -34,7 +34,7 @@ struct MeanValue {
 
 struct BatchReport {
   std::filesystem::path root;
-  std::string base;                      // the base configuration, from batch.json
+  std::string base;                       // the base configuration, from batch.json
   std::vector<SequenceReport> sequences;  // batch.json's order, then folders with a status.json it lacks
   // stage -> metric -> mean over the done sequences that have it; "wall_seconds" under stage "".
   std::map<std::string, std::map<std::string, MeanValue>> means;

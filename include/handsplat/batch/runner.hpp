@@ -18,21 +18,21 @@
 namespace handsplat::batch {
 
 struct BatchOptions {
-  std::filesystem::path root;                      // output root
+  std::filesystem::path root;                        // output root
   std::filesystem::path models_dir = "data/models";  // used when the manifest names none
-  std::filesystem::path lpips_dir;                 // empty: $HANDSPLAT_LPIPS_WEIGHTS
-  std::optional<int> index;                        // only this entry of the manifest (0-based)
-  std::string device;                              // see ocl::select_device
+  std::filesystem::path lpips_dir;                   // empty: $HANDSPLAT_LPIPS_WEIGHTS
+  std::optional<int> index;                          // only this entry of the manifest (0-based)
+  std::string device;                                // see ocl::select_device
   bool quiet = false;
-  bool write_outputs = true;                       // renders, EXR, meshes, videos (tests switch them off)
-  const std::atomic<bool>* stop = nullptr;         // Ctrl-C / SIGTERM
-  int stop_after = -1;                             // tests: interrupt each training job after this many iterations
+  bool write_outputs = true;                // renders, EXR, meshes, videos (tests switch them off)
+  const std::atomic<bool>* stop = nullptr;  // Ctrl-C / SIGTERM
+  int stop_after = -1;                      // tests: interrupt each training job after this many iterations
 };
 
 struct SequenceOutcome {
   std::string name;
-  std::string result;  // "done", "skipped" (finished earlier), "failed", "interrupted", "not run" (after a stop)
-  std::string message;  // the error, or a note (resumed, finished with another configuration)
+  std::string result;    // "done", "skipped" (finished earlier), "failed", "interrupted", "not run" (after a stop)
+  std::string message;   // the error, or a note (resumed, finished with another configuration)
   double seconds = 0.0;  // this attempt
 };
 

@@ -28,11 +28,11 @@ struct SequenceStatus {
   std::filesystem::path sequence;
   std::filesystem::path ground_truth;  // empty: the sequence's own
   State state = State::kRunning;
-  std::string error;                   // failed or interrupted: why
-  int attempts = 0;                    // runs of this sequence that started, this one included
-  double wall_seconds = 0.0;           // summed over the attempts
-  std::string started, finished;       // UTC, ISO 8601, of the latest attempt
-  std::string host;                    // where the latest attempt ran
+  std::string error;              // failed or interrupted: why
+  int attempts = 0;               // runs of this sequence that started, this one included
+  double wall_seconds = 0.0;      // summed over the attempts
+  std::string started, finished;  // UTC, ISO 8601, of the latest attempt
+  std::string host;               // where the latest attempt ran
   // Stage ("initial", "single", "joint") -> HOLD's metrics (eval::to_json without frames); null: no truth.
   nlohmann::json metrics;
 };
