@@ -102,6 +102,29 @@ void write_prediction_folder(const fs::path& dir, const io::Sequence& sequence, 
   eval::write_prediction_json(dir, p);
 }
 
+io::TriMesh posed_mesh(const AgentModel& agent, const io::Sequence& seq, int t) {
+  if (t < 0 || t >= agent.track.frames)
+    throw std::out_of_range(fmt::format("posed_mesh: frame {} of {}, expected 0..{}", t, agent.name(), agent.track.frames - 1));
+  if (agent.is_hand()) {
+    const auto p = models::HandParams::from_vector(
+        Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(agent.track.row(t)));
+    const auto& model = *agent.spec().hand;
+    io::TriMesh m;
+    m.vertices = model.forward(p).vertices;
+    m.faces = model.data().faces;
+    return m;
+  }
+  const double* r = agent.track.row(t);
+  io::ObjectTrack pose;
+  pose.mesh = seq.initial.object->mesh;
+  pose.scale = agent.spec().object_scale;
+  pose.rotation.emplace_back(r[0], r[1], r[2]);
+  pose.translation.emplace_back(r[3], r[4], r[5]);
+  io::TriMesh m = pose.mesh;
+  m.vertices = pose.posed_vertices(0);
+  return m;
+}
+
 raster::Camera side_camera(const raster::Camera& input, const Eigen::Vector3d& centre, double degrees) {
   raster::Camera cam = input;
   const Eigen::Matrix3d R = Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
@@ -241,9 +264,6 @@ SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::pat
   std::vector<cv::Mat> input_frames, side_frames;
   ops::RasterFrame frame;
   nlohmann::json params = nlohmann::json::array();
-  std::optional<io::ObjectTrack> object_track;
-  for (auto* a : agents)
-    if (!a->is_hand()) object_track = to_object_track(a->track, *seq.initial.object);
   for (int t = 0; t < seq.num_frames(); ++t) {
     const std::string stem = fmt::format("{:06d}", seq.frames[t].source_index);
     scene.forward(q, agents, t, cam, frame);
@@ -277,21 +297,10 @@ SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::pat
                          {"hand_pose", vec(r + models::kThetaOffset, models::kNumPose)},
                          {"betas", vec(r + models::kBetaOffset, models::kNumShape)},
                          {"transl", vec(r + models::kGammaOffset, 3)}};
-        if (oc.meshes) {
-          const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(r));
-          const auto& model = *a->spec().hand;
-          io::TriMesh m;
-          m.vertices = model.forward(p).vertices;
-          m.faces = model.data().faces;
-          io::write_ply_mesh(out / "meshes" / fmt::format("{}_{}.ply", stem, a->name()), m);
-        }
+        if (oc.meshes) io::write_ply_mesh(out / "meshes" / fmt::format("{}_{}.ply", stem, a->name()), posed_mesh(*a, seq, t));
       } else {
         jf["object"] = {{"rotation", vec(r, 3)}, {"translation", vec(r + 3, 3)}, {"scale", a->spec().object_scale}};
-        if (oc.meshes) {
-          io::TriMesh m = seq.initial.object->mesh;
-          m.vertices = object_track->posed_vertices(t);
-          io::write_ply_mesh(out / "meshes" / fmt::format("{}_object.ply", stem), m);
-        }
+        if (oc.meshes) io::write_ply_mesh(out / "meshes" / fmt::format("{}_object.ply", stem), posed_mesh(*a, seq, t));
       }
     }
     params.push_back(jf);

@@ -35,6 +35,10 @@ void write_prediction_folder(const std::filesystem::path& dir, const io::Sequenc
 PredictionTracks tracks_of(const io::Sequence& sequence, const std::vector<AgentModel*>& agents,
                            const std::vector<float>& object_points);
 
+// Agent's mesh at frame t of its track: a hand's model posed by (Φ, θ, β, Γ), the object's initial mesh
+// under its pose and scale; what meshes/ holds and `handsplat view` shows.
+io::TriMesh posed_mesh(const AgentModel& agent, const io::Sequence& sequence, int t);
+
 // A camera that looks at `centre` from the side: the input camera orbited by `degrees` about the
 // vertical (image y) axis through centre, same intrinsics.
 raster::Camera side_camera(const raster::Camera& input, const Eigen::Vector3d& centre, double degrees);
