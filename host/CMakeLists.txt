@@ -1,5 +1,5 @@
 # One static library per layer, each depending only on those below it (see ../shared STYLE):
-#   cl (runtime) < ref (plain C++ references) < io < models < ops (kernel wrappers) < eval < train < cli.
+#   cl (runtime) < ref (plain C++ references) < io < models < ops (kernel wrappers) < eval < train < view < cli.
 # An area folder joins the build by holding a CMakeLists.txt that defines handsplat_<area> and calls
 # handsplat_register_library(); `handsplat` aggregates them all.
 function(handsplat_register_library target)
@@ -8,7 +8,7 @@ function(handsplat_register_library target)
   set_property(GLOBAL APPEND PROPERTY HANDSPLAT_LIBRARIES ${target})
 endfunction()
 
-foreach(area IN ITEMS cl ref io models ops eval train)
+foreach(area IN ITEMS cl ref io models ops eval train view)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})
   endif()

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs, from Debian 12 packages, whatever handsplat needs and the machine lacks. Idempotent: when
-# everything is present it only runs dpkg queries (well under a second) and never touches the network.
+# Installs whatever handsplat needs and the machine lacks: Debian 12 packages, and the viewer's npm packages
+# as viewer/package-lock.json pins them. Idempotent: when everything is present it only runs dpkg queries and
+# a file comparison (well under a second) and never touches the network.
 set -euo pipefail
 
 packages=(
@@ -11,6 +12,7 @@ packages=(
   libopenexr-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev libnanoflann-dev
+  libcpp-httplib-dev chromium
   python3 python3-numpy python3-scipy python3-torch
 )
 
@@ -21,15 +23,28 @@ for p in "${packages[@]}"; do
   fi
 done
 
-if [ ${#missing[@]} -eq 0 ]; then
-  exit 0
+# Node.js and npm for the viewer's packages: Debian's npm only where no npm is on the PATH (a machine
+# may carry another Node.js build, which Debian's npm would conflict with).
+if ! command -v npm >/dev/null; then
+  missing+=(npm)
 fi
 
-echo "setup: installing ${missing[*]}"
-if [ "$(id -u)" -ne 0 ]; then
-  echo "setup: these Debian packages are missing and installing them needs root: ${missing[*]}" >&2
-  exit 1
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "setup: these Debian packages are missing and installing them needs root: ${missing[*]}" >&2
+    exit 1
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -qq
-apt-get install -y -qq --no-install-recommends "${missing[@]}"
+
+# The page's JavaScript packages (three.js, Spark, and playwright-core for its browser test), exactly as
+# viewer/package-lock.json pins them; again only when the installed tree is not that lock's.
+viewer="$(dirname "$0")/../viewer"
+if ! cmp -s "$viewer/package-lock.json" "$viewer/node_modules/.package-lock.json.installed"; then
+  echo "setup: npm ci in viewer/"
+  (cd "$viewer" && npm ci --no-audit --no-fund --loglevel=error)
+  cp "$viewer/package-lock.json" "$viewer/node_modules/.package-lock.json.installed"
+fi

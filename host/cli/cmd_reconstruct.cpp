@@ -99,6 +99,7 @@ void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action) 
       std::signal(SIGINT, on_interrupt);
       try {
         train::reconstruct(ro);
+        fmt::print("Look at it in the browser: handsplat view {}\n", out.string());
       } catch (const train::Interrupted& e) {
         fmt::print(stderr, "handsplat: interrupted: {}\nContinue with: handsplat reconstruct {} --out {} --resume\n", e.what(),
                    seq.string(), out.string());

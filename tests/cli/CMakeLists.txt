@@ -30,7 +30,8 @@ file(WRITE "${out}/short_train.json" "{\"profile\": \"fast\", \"frames\": {\"cou
   \"single\": {\"iterations\": 6}, \"joint\": {\"iterations\": 3}, \"output\": {\"video\": false}}")
 add_test(NAME cli.reconstruct_short COMMAND handsplat_cli reconstruct ${PROJECT_SOURCE_DIR}/data/sample
          --config ${out}/short_train.json --out ${out}/short_run --models ${PROJECT_SOURCE_DIR}/data/models)
-set_tests_properties(cli.reconstruct_short PROPERTIES PASS_REGULAR_EXPRESSION "PSNR in the masks: initial .* joint .* dB")
+set_tests_properties(cli.reconstruct_short PROPERTIES PASS_REGULAR_EXPRESSION "PSNR in the masks: initial .* joint .* dB.*Look at it in the browser: handsplat view .*short_run"
+                     FIXTURES_SETUP short_run)  # view.server and view.browser serve its output
 
 # Every check above runs the executable on the chosen OpenCL device.
 set_property(TEST cli.render cli.render_gradients cli.render_bad_camera cli.render_bad_camera_message
