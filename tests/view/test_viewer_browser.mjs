@@ -53,8 +53,9 @@ const { chromium } = await import(playwrightEntry);
 fs.mkdirSync(work, { recursive: true });
 
 const failures = [];
+const started = Date.now();
 const check = (ok, what) => {
-  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
+  console.log(`${ok ? "ok  " : "FAIL"} ${what} [${((Date.now() - started) / 1000).toFixed(1)} s]`);
   if (!ok) failures.push(what);
 };
 
@@ -110,7 +111,10 @@ try {
     if (m.type() === "error") check(false, `no console error (got: ${m.text()})`);
   });
   page.on("pageerror", (e) => check(false, `no page error (got: ${e.message})`));
-  page.on("requestfailed", (r) => check(false, `no failed request (got: ${r.url()} ${r.failure()?.errorText})`));
+  // ERR_ABORTED is the page's own doing: a frame's picture replaced before it loaded (play, the slider).
+  page.on("requestfailed", (r) => {
+    if (r.failure()?.errorText !== "net::ERR_ABORTED") check(false, `no failed request (got: ${r.url()} ${r.failure()?.errorText})`);
+  });
   page.on("response", (r) => {
     if (r.status() >= 400) check(false, `no refused request (got: ${r.url()} ${r.status()})`);
   });
@@ -188,13 +192,52 @@ try {
           `(>= ${MIN_FORMAT_PSNR_DB})`);
   }
 
+  // Orbiting moves the view; the button brings back the input camera's, pixel for pixel.
+  const nextFrames = () => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  const canvasShot = async () => {
+    await nextFrames();
+    const box = await page.locator("#view3d canvas").boundingBox();
+    return pngDataUrl(await page.screenshot({ clip: { x: box.x, y: box.y, width, height } }));
+  };
+  const last = FRAMES[FRAMES.length - 1], lastMask = `${base}api/frames/${last}/mask.png`;
+  const box = await page.locator("#view3d canvas").boundingBox();
+  await page.mouse.move(box.x + width / 2, box.y + height / 2);
+  await page.mouse.down();
+  await page.mouse.move(box.x + width / 2 - 20, box.y + height / 2 - 8, { steps: 4 });
+  await page.mouse.up();
+  const orbited = await psnr(await canvasShot(), shots[last], lastMask);
+  await page.click("#home");
+  const home = await psnr(await canvasShot(), shots[last], lastMask);
+  // Back home, three.js's lookAt rebuilds the orientation from position and target (float rounding)
+  // and Spark sorts again: 58 dB measured, against 13 dB orbited.
+  check(orbited.db < MIN_BROWSER_PSNR_DB && home.db >= 50,
+        `orbiting changes the view (${orbited.db.toFixed(2)} dB) and the button restores it (${home.db.toFixed(2)} dB)`);
+
+  // Hiding every agent leaves the view black.
+  for (const a of info.agents) await page.uncheck(`#agent-${a}`);
+  const black = await page.evaluate(async (src) => {
+    const bitmap = await createImageBitmap(await (await fetch(src)).blob());
+    const ctx = new OffscreenCanvas(bitmap.width, bitmap.height).getContext("2d");
+    ctx.drawImage(bitmap, 0, 0);
+    return Math.max(...ctx.getImageData(0, 0, bitmap.width, bitmap.height).data.filter((_, i) => i % 4 !== 3));
+  }, await canvasShot());
+  check(black === 0, `with every agent hidden the view is black (brightest value ${black})`);
+  for (const a of info.agents) await page.check(`#agent-${a}`);
+
+  // Play steps through the frames.
+  await page.click("#play");
+  await drawn((last + 1) % info.frames.length, stage, "gaussians");
+  await page.click("#play");
+  check(true, "play advanced to the next frame");
+  const now = await page.evaluate(() => Number(document.getElementById("frame").value));
+
   // The other modes draw as well: the meshes, then the initial estimate.
   await page.check("#meshes");
-  await drawn(FRAMES[1], stage, "meshes");
+  await drawn(now, stage, "meshes");
   await page.screenshot({ path: path.join(work, "page_meshes.png") });
   await page.uncheck("#meshes");
   await page.selectOption("#stage", "initial");
-  await drawn(FRAMES[1], "initial", "gaussians");
+  await drawn(now, "initial", "gaussians");
   check(true, "meshes and the initial stage drew");
 } finally {
   await browser.close();

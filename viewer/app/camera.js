@@ -26,8 +26,13 @@ export function placeAtInput(camera, cam, centre, far = 100) {
   camera.up.set(0, 1, 0).applyQuaternion(camera.quaternion);
   camera.near = cam.near;
   camera.far = far;
-  camera.projectionMatrix.copy(inputProjection(cam, cam.near, far));
-  camera.projectionMatrixInverse.copy(camera.projectionMatrix).invert();
+  // Kept whoever asks three.js to recompute it (OrbitControls.reset() does, from fov and aspect).
+  const projection = inputProjection(cam, cam.near, far);
+  camera.updateProjectionMatrix = () => {
+    camera.projectionMatrix.copy(projection);
+    camera.projectionMatrixInverse.copy(projection).invert();
+  };
+  camera.updateProjectionMatrix();
   camera.updateMatrixWorld(true);
   const forward = new THREE.Vector3(0, 0, -1).applyQuaternion(camera.quaternion);
   const depth = new THREE.Vector3(...centre).sub(camera.position).dot(forward);
