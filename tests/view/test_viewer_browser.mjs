@@ -8,10 +8,11 @@
 // a failure under CI=true. Environment: HANDSPLAT_BINARY, HANDSPLAT_SOURCE_DIR, HANDSPLAT_VIEW_RUN,
 // HANDSPLAT_WORK_DIR; HANDSPLAT_CHROMIUM overrides /usr/bin/chromium.
 
-import { spawn, execFileSync } from "node:child_process";
+import { execFile, spawn } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
 import readline from "node:readline";
+import { promisify } from "node:util";
 
 // Spark in Chromium's SwiftShader and the engine's tile rasterizer differ in the order within a pixel
 // (splats sorted once per view vs per tile), the footprint cut (a 3.33 σ ellipse vs α >= 1/255
@@ -171,9 +172,12 @@ try {
       (await get(`/api/frames/${frame}/${stage}/${a}.splat`)).arrayBuffer()));
     const ply = path.join(work, `posed_${frame}.ply`), png = path.join(work, `render_${frame}.png`);
     fs.writeFileSync(ply, splatToPly(splats));
-    execFileSync(binary, ["render", ply, "--camera", cameraFile, "--out", path.join(work, `render_${frame}.exr`), "--png", png]);
-    renders[frame] = pngDataUrl(fs.readFileSync(png));
+    // Rendered while the page moves on to the next frame.
+    renders[frame] = promisify(execFile)(binary, ["render", ply, "--camera", cameraFile, "--out",
+                                                  path.join(work, `render_${frame}.exr`), "--png", png])
+      .then(() => pngDataUrl(fs.readFileSync(png)));
   }
+  for (const frame of FRAMES) renders[frame] = await renders[frame];
   for (const frame of FRAMES) {
     const mask = `${base}api/frames/${frame}/mask.png`;
     const own = await psnr(shots[frame], renders[frame], mask);
