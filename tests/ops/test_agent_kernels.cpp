@@ -8,6 +8,7 @@
 #include <cmath>
 #include <random>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/models/hand_model.hpp"
 #include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
@@ -238,18 +239,18 @@ TEST_F(AgentKernels, PoseMatchesReference) {
     pose.backward(queue_, K, c.scale, x, q, w, n, vm, vq, vs, g);
     const auto want = ref::pose_forward(K, to_d(c.A), to_d(c.Q), c.scale, to_d(c.x), to_d(c.q), to_d(c.s), to_d(c.w));
     const std::string what = "K=" + std::to_string(K) + " n=" + std::to_string(n) + " ";
-    expect_near(means.read(queue_), want.means, 1e-6, 1e-5, what + "means");
-    expect_near(quats.read(queue_), want.quats, 1e-6, 1e-5, what + "quats");
-    expect_near(scales.read(queue_), want.scales, 1e-9, 1e-6, what + "scales");
+    expect_near(means.read(queue_), want.means, ref::tol::kPoseMeans.atol, ref::tol::kPoseMeans.rtol, what + "means");
+    expect_near(quats.read(queue_), want.quats, ref::tol::kPoseQuats.atol, ref::tol::kPoseQuats.rtol, what + "quats");
+    expect_near(scales.read(queue_), want.scales, ref::tol::kPoseScales.atol, ref::tol::kPoseScales.rtol, what + "scales");
     const auto G = ref::pose_vjp(K, to_d(c.A), to_d(c.Q), c.scale, to_d(c.x), to_d(c.q), to_d(c.s), to_d(c.w),
                                  to_d(c.vm), to_d(c.vq), to_d(c.vs));
-    expect_near(g.x.read(queue_), G.x, 1e-5, 1e-5, what + "v_x");
-    expect_near(g.q.read(queue_), G.q, 1e-5, 1e-5, what + "v_q");
-    expect_near(g.scales.read(queue_), G.scales, 1e-6, 1e-6, what + "v_scales");
-    expect_near(g.w.read(queue_), G.w, 1e-5, 1e-5, what + "v_w");
-    const double sum_tol = 1e-5 * std::sqrt(static_cast<double>(n));
-    expect_near(g.A, G.A, sum_tol, 1e-5, what + "v_A");
-    expect_near(g.Q, G.Q, sum_tol, 1e-5, what + "v_Q");
+    expect_near(g.x.read(queue_), G.x, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_x");
+    expect_near(g.q.read(queue_), G.q, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_q");
+    expect_near(g.scales.read(queue_), G.scales, ref::tol::kPoseScaleGrad.atol, ref::tol::kPoseScaleGrad.rtol, what + "v_scales");
+    expect_near(g.w.read(queue_), G.w, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_w");
+    const double sum_tol = ref::tol::kPoseJointGradAtolPerRootN * std::sqrt(static_cast<double>(n));
+    expect_near(g.A, G.A, sum_tol, ref::tol::kPoseJointGradRtol, what + "v_A");
+    expect_near(g.Q, G.Q, sum_tol, ref::tol::kPoseJointGradRtol, what + "v_Q");
   }
 }
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
 #include "support/cl_fixture.hpp"
@@ -158,8 +159,8 @@ TEST(LpipsReference, ValidateRejectsBadWeights) {
   EXPECT_THROW(c.validate(), std::invalid_argument);
 }
 
-// float through up to 13 convolutions and unit normalisation, relative to the O(1e-1) loss.
-constexpr double kLossRtol = 2e-4, kGradAtolRel = 2e-3;
+// Shared with `handsplat selftest`; the reasons are in handsplat/ref/tolerances.hpp.
+constexpr double kLossRtol = ref::tol::kLpipsValue.rtol, kGradAtolRel = ref::tol::kLpipsGrad.atol_rel;
 
 class LpipsDevice : public test::ClTest {
  protected:
@@ -174,7 +175,7 @@ class LpipsDevice : public test::ClTest {
     auto dp = up(pred), dt = up(target);
     const double got = lp.forward(queue_, dp, dt, h, w);
     const double want = rn::lpips_forward(wt, pred, target, h, w);
-    EXPECT_NEAR(got, want, kLossRtol * std::abs(want) + 1e-7);
+    EXPECT_NEAR(got, want, kLossRtol * std::abs(want) + ref::tol::kLpipsValue.atol);
     double sum = 0.0;
     for (double v : lp.layer_losses()) sum += v;
     EXPECT_NEAR(sum, got, 1e-9 * std::abs(got) + 1e-12);
@@ -186,7 +187,7 @@ class LpipsDevice : public test::ClTest {
     double gmax = 0.0;
     for (double x : gw) gmax = std::max(gmax, std::abs(x));
     std::vector<double> g(gv.begin(), gv.end());
-    expect_grad_close(g, gw, kGradAtolRel * gmax + 1e-12, 1e-2, "v_pred");
+    expect_grad_close(g, gw, kGradAtolRel * gmax + 1e-12, ref::tol::kLpipsGrad.rtol, "v_pred");
   }
 };
 

@@ -6,6 +6,7 @@
 #include <random>
 #include <tuple>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
 #include "handsplat/ref/loss/losses.hpp"
 #include "support/cl_fixture.hpp"
@@ -13,8 +14,10 @@
 namespace handsplat::test {
 namespace {
 
-constexpr double kValueRtol = 1e-5;  // float per-element terms, sums folded in double
-constexpr double kGradAtol = 1e-6;
+// Shared with `handsplat selftest` (handsplat/ref/tolerances.hpp).
+constexpr double kValueRtol = ref::tol::kMaskValue.rtol;
+constexpr double kValueAtol = ref::tol::kMaskValue.atol;
+constexpr double kGradAtol = ref::tol::kMaskGradAtol;
 
 std::vector<float> uniform(size_t n, unsigned seed) {
   std::mt19937 rng(seed);
@@ -45,9 +48,9 @@ class LossMask : public ClTest {
     ops::MaskLoss loss(ctx_, opt);
     const auto got = loss.forward_backward(queue_, dx, dy, dm, du, C, H, W, dg);
     const auto want = ref::mask_loss(to_d(x), to_d(y), to_d(m), to_d(u), C, H, W, norm == ops::MaskNorm::kL2, 1.3, 10.0);
-    EXPECT_NEAR(got.in_mask, want.in_mask, 1e-7 + kValueRtol * want.in_mask);
-    EXPECT_NEAR(got.background, want.background, 1e-7 + kValueRtol * want.background);
-    EXPECT_NEAR(got.total, want.total, 1e-7 + kValueRtol * want.total);
+    EXPECT_NEAR(got.in_mask, want.in_mask, kValueAtol + kValueRtol * want.in_mask);
+    EXPECT_NEAR(got.background, want.background, kValueAtol + kValueRtol * want.background);
+    EXPECT_NEAR(got.total, want.total, kValueAtol + kValueRtol * want.total);
     const auto grad = dg.read(queue_);
     for (size_t i = 0; i < grad.size(); ++i)
       ASSERT_NEAR(grad[i], g0[i] + want.grad[i], kGradAtol) << "grad[" << i << "] " << C << "x" << H << "x" << W;
@@ -85,8 +88,8 @@ TEST_F(LossMask, OverAColourWithAreaNormalisers) {
     const auto got = loss.forward_backward(queue_, dx, dy, dm, du, C, H, W, s, dg);
     const auto want = ref::mask_loss(to_d(x), to_d(y), to_d(m), to_d(u), C, H, W, false, 1.3, 10.0, 1.0 / 7, 1.0 / 11,
                                      {0.2, 0.5, 0.9});
-    EXPECT_NEAR(got.in_mask, want.in_mask, 1e-7 + kValueRtol * want.in_mask);
-    EXPECT_NEAR(got.background, want.background, 1e-7 + kValueRtol * want.background);
+    EXPECT_NEAR(got.in_mask, want.in_mask, kValueAtol + kValueRtol * want.in_mask);
+    EXPECT_NEAR(got.background, want.background, kValueAtol + kValueRtol * want.background);
     const auto grad = dg.read(queue_);
     // The float lanes agree with the double reference except where pred sits on b in float but not in
     // double (sign flips): uniform data makes an exact tie vanishingly rare.

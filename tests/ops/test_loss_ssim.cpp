@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ref/loss/losses.hpp"
 #include "support/cl_fixture.hpp"
@@ -14,12 +15,10 @@
 namespace handsplat::test {
 namespace {
 
-// Float32 window sums of ~121 terms, then ratios of small variances (C2 = 9e-4): the map carries
-// ~1e-5 relative error, the mean over the mask far less.
-constexpr double kValueAtol = 2e-5;
-// Gradient entries are O(1/(C·Σm)); rounding is relative to the largest entry.
-constexpr double kGradRtol = 2e-3;
-constexpr double kGradAtolRel = 2e-4;
+// Shared with `handsplat selftest`; the reasons are in handsplat/ref/tolerances.hpp.
+constexpr double kValueAtol = ref::tol::kSsimValueAtol;
+constexpr double kGradRtol = ref::tol::kSsimGrad.rtol;
+constexpr double kGradAtolRel = ref::tol::kSsimGrad.atol_rel;
 
 std::vector<float> uniform(size_t n, unsigned seed) {
   std::mt19937 rng(seed);

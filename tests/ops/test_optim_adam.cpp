@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 #include "support/cl_fixture.hpp"
@@ -40,8 +41,8 @@ TEST_F(OptimAdam, MatchesReferenceOverSteps) {
   }
   EXPECT_EQ(adam.steps(), 6);
   const auto got = dp.read(queue_);
-  for (size_t i = 0; i < 37; ++i) ASSERT_NEAR(got[i], pm[i], 1e-6) << "means[" << i << "]";
-  for (size_t i = 0; i < 133; ++i) ASSERT_NEAR(got[50 + i], pl[i], 1e-5) << "mlp[" << i << "]";
+  for (size_t i = 0; i < 37; ++i) ASSERT_NEAR(got[i], pm[i], ref::tol::kAdamAtolSmallLr) << "means[" << i << "]";
+  for (size_t i = 0; i < 133; ++i) ASSERT_NEAR(got[50 + i], pl[i], ref::tol::kAdamAtolLargeLr) << "mlp[" << i << "]";
   for (size_t i : {37, 49, 183, 199}) EXPECT_EQ(got[i], p[i]) << "ungrouped parameter " << i << " moved";
 }
 

@@ -1,7 +1,6 @@
 // Helpers for comparing the device rasterizer with the double-precision reference
-// (host/ref/raster/): rendering through the ops API, and finding the pixels where float and double
-// may legitimately disagree because some Gaussian sits on a threshold of the contract (α = 1/255,
-// the 0.99 cap, or the T·(1 − α) = 1e-4 stop). Those pixels are excluded from exact comparisons.
+// (host/ref/raster/): rendering through the ops API, and comparing outside the pixels where float and
+// double may legitimately disagree (ref::ambiguous_pixels, shared with `handsplat selftest`).
 #pragma once
 
 #include <gtest/gtest.h>
@@ -13,6 +12,7 @@
 #include <vector>
 
 #include "handsplat/ops/raster/rasterizer.hpp"
+#include "handsplat/ref/raster/ambiguous_pixels.hpp"
 #include "handsplat/ref/raster/rasterize.hpp"
 
 namespace handsplat::test {
@@ -35,37 +35,8 @@ inline ops::HostImage render_device(ocl::Context& ctx, ocl::Queue& q, const rast
   return ops::Rasterizer::download(q, f);
 }
 
-// Relative margin within which a double-precision quantity counts as "on" a threshold.
-constexpr double kThresholdMargin = 1e-4;
-
-inline std::vector<char> ambiguous_pixels(const raster::Camera& cam, const ref::GaussiansD& g) {
-  const auto proj = ref::project_reference(cam, g);
-  std::vector<int> order;
-  for (size_t i = 0; i < proj.size(); ++i)
-    if (proj[i].visible) order.push_back(static_cast<int>(i));
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return proj[a].depth < proj[b].depth; });
-  std::vector<char> amb(static_cast<size_t>(cam.width) * cam.height, 0);
-  for (int j = 0; j < cam.height; ++j)
-    for (int i = 0; i < cam.width; ++i) {
-      double T = 1.0;
-      bool flag = false;
-      for (int k : order) {
-        const auto& p = proj[k];
-        const double dx = p.u - (i + 0.5), dy = p.v - (j + 0.5);
-        const double power = -0.5 * (p.conic[0] * dx * dx + p.conic[2] * dy * dy) - p.conic[1] * dx * dy;
-        const double raw = g.opacities[k] * std::exp(power);
-        if (std::abs(raw - 1.0 / 255) < kThresholdMargin / 255 * 10 || std::abs(raw - 0.99) < kThresholdMargin) flag = true;
-        const double a = std::min(0.99, raw);
-        if (power > 0 || a < 1.0 / 255) continue;
-        const double next = T * (1 - a);
-        if (std::abs(next - 1e-4) < 1e-4 * 1e-3) flag = true;
-        if (next < 1e-4) break;
-        T = next;
-      }
-      amb[static_cast<size_t>(j) * cam.width + i] = flag;
-    }
-  return amb;
-}
+using ref::ambiguous_pixels;
+using ref::kThresholdMargin;
 
 // Compares device planar outputs with the reference's interleaved ones outside `skip`.
 inline void expect_image_near(const ops::HostImage& got, const ref::RenderRef& want, const std::vector<char>& skip,
