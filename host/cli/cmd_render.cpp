@@ -21,6 +21,7 @@ namespace {
 struct RenderArgs {
   std::string scene, camera, out, png, background = "0,0,0", grad_weights, grad_out;
   int tile_height = 16;
+  std::string shape = "auto";
   bool deterministic = false;
 };
 
@@ -56,6 +57,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
   ops::RasterOptions ropt;
   ropt.color = gaussians.color_mode;
   ropt.tile_height = a.tile_height;
+  ropt.shape = ops::parse_shape(a.shape, "--raster-shape");
   ropt.deterministic = a.deterministic;
   ops::Rasterizer rasterizer(ctx, ropt);
   ops::DeviceGaussians dg;
@@ -76,8 +78,8 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
       for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = img.color[c * P + p];
     io::write_png(a.png, img.width, img.height, 3, rgb.data());
   }
-  fmt::print("rendered {} Gaussians ({} tile pairs) at {}x{} on {} in {:.1f} ms -> {}\n", gaussians.size(), frame.pairs,
-             img.width, img.height, ctx.info().name, ms, a.out);
+  fmt::print("rendered {} Gaussians ({} tile pairs) at {}x{} on {} ({} shape) in {:.1f} ms -> {}\n", gaussians.size(),
+             frame.pairs, img.width, img.height, ctx.info().name, ops::shape_name(rasterizer.options().shape), ms, a.out);
 
   if (!weights.empty()) {
     std::vector<float> planar(P * 3);
@@ -107,6 +109,10 @@ void register_render(CLI::App& app, GlobalOptions& global, Action& action) {
   cmd->add_option("--grad-out", args->grad_out, "PLY of dL/d(every stored property)");
   cmd->add_option("--tile-height", args->tile_height, "Rows per tile (a tuning knob; the image does not depend on it)")
       ->check(CLI::Range(1, 64));
+  cmd->add_option("--raster-shape", args->shape,
+                  "Compositing kernels: lanes (float vectors per tile row, CPUs), pixel (a work-item per pixel, GPUs) "
+                  "or auto (by device; HANDSPLAT_RASTER_SHAPE overrides)")
+      ->default_str("auto");
   cmd->add_flag("--deterministic", args->deterministic,
                 "Bit-identical gradients run to run (fixed-order sums instead of atomic adds)");
   cmd->add_option("--device", global.device, "OpenCL device: P:D or part of its name")->envname("HANDSPLAT_DEVICE");

@@ -1,11 +1,13 @@
-// Backward alpha compositing: the vjp of rasterize_forward.cl. Same tiling (one work-item per row
-// of TILE_W lanes), walking each tile's list back to front from where each pixel stopped. With
+// Backward alpha compositing: the vjp of rasterize_forward.cl. Same tiling and shapes (a work-item
+// holds LANES pixels of a row: a whole row in the CPU shape, one pixel in the GPU shape), walking
+// each tile's list back to front from where each pixel stopped. With
 // S_g the normalised colour behind Gaussian g (S = background behind the last one, then
 // S ← α c + (1 − α) S), the pixel colour is C = … + T_g(α_g c_g + (1 − α_g) S_g), so
 //   dC/dc_g = α_g T_g,   dC/dα_g = T_g (c_g − S_g),   d(1 − T_final)/dα_g = T_final / (1 − α_g),
 // and depth behaves as a colour with background 0. T_g is recovered as T_{g+1} / (1 − α_g).
 // α = o·exp(power) below the 0.99 cap (no gradient where the cap binds), power as in the forward.
-// Lanes are summed in registers and rows in local memory in a fixed order; then, per (Gaussian,
+// Lanes are summed in registers and work-items in local memory in a fixed order (a serial sum over
+// the rows in the CPU shape, a tree over the pixels in the GPU shape); then, per (Gaussian,
 // tile) pair, either (default) one partial is written at the pair's emission index and
 // sum_gaussian_partials adds a Gaussian's partials in order — bit-identical run to run — or, with
 // ATOMIC_ACCUMULATE, it is added straight into the Gaussian's row with one compare-and-swap add
@@ -46,41 +48,42 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
                                  __global float* partials) {          // [pairs, PARTIALS] out, or with
                                                                       // ATOMIC_ACCUMULATE [n, PARTIALS] +=
   __local Batch B;
-  __local float l_part[BATCH * TILE_H * PARTIALS];
+  __local float l_part[BATCH * ITEMS * PARTIALS];
   const uint tile = get_group_id(1) * tiles_x + get_group_id(0);
   const int row = get_local_id(1);
+  const int item = row * ITEMS_X + (int)get_local_id(0);
   const int py = (int)get_group_id(1) * TILE_H + row;
-  const int px0 = (int)get_group_id(0) * TILE_W;
+  const int px0 = (int)get_group_id(0) * TILE_W + (int)get_local_id(0) * LANES;
   const float fy = (float)py + 0.5f;
   const floatW fxw = (floatW)((float)px0) + LANE_OFFSETS;
   const uint start = ranges[tile * 2 + 0], end = ranges[tile * 2 + 1];
 
-  const intW inside = (LANE_INDEX + px0 < width) & (intW)(py < height ? -1 : 0);
+  const intW inside = MASK(LANE_INDEX + px0 < width) & (intW)(py < height ? -1 : 0);
   floatW T_fin = (floatW)(1.f), dA = (floatW)(0.f), dD = (floatW)(0.f);
   floatW dC[CHANNELS], S[CHANNELS];
   intW count = (intW)(0);
-  if (py < height) {
+  if (py < height && px0 < width) {
     const size_t plane = (size_t)width * (size_t)height;
     const size_t base = (size_t)py * (size_t)width + (size_t)px0;
-    float tmp[TILE_W];
-    uint cnt[TILE_W];
-    const int lanes = min(TILE_W, width - px0);
-    for (int l = 0; l < TILE_W; ++l) {
+    float tmp[LANES];
+    uint cnt[LANES];
+    const int lanes = min(LANES, width - px0);
+    for (int l = 0; l < LANES; ++l) {
       tmp[l] = l < lanes ? final_T[base + l] : 1.f;
       cnt[l] = l < lanes ? final_count[base + l] : 0u;
     }
     T_fin = vloadW(0, tmp);
     count = as_intW(vloadW(0, cnt));
     for (int c = 0; c < CHANNELS; ++c) {
-      for (int l = 0; l < TILE_W; ++l) tmp[l] = l < lanes ? v_color[c * plane + base + l] : 0.f;
+      for (int l = 0; l < LANES; ++l) tmp[l] = l < lanes ? v_color[c * plane + base + l] : 0.f;
       dC[c] = vloadW(0, tmp);
     }
     if (has_v_alpha) {
-      for (int l = 0; l < TILE_W; ++l) tmp[l] = l < lanes ? v_alpha[base + l] : 0.f;
+      for (int l = 0; l < LANES; ++l) tmp[l] = l < lanes ? v_alpha[base + l] : 0.f;
       dA = vloadW(0, tmp);
     }
     if (has_v_depth) {
-      for (int l = 0; l < TILE_W; ++l) tmp[l] = l < lanes ? v_depth[base + l] : 0.f;
+      for (int l = 0; l < LANES; ++l) tmp[l] = l < lanes ? v_depth[base + l] : 0.f;
       dD = vloadW(0, tmp);
     }
   } else {
@@ -93,18 +96,18 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
 
   // Only the list prefix some pixel of the tile composited needs work (the forward pass stops at
   // saturation, typically after a small fraction of a tile's list); pairs past it get zero partials.
-  __local int l_max[TILE_H];
-  int lane_count[TILE_W];
+  __local int l_max[ITEMS];
+  int lane_count[LANES];
   vstoreW(count, 0, lane_count);
-  int row_max = 0;
-  for (int l = 0; l < TILE_W; ++l) row_max = max(row_max, lane_count[l]);
-  l_max[row] = row_max;
+  int item_max = 0;
+  for (int l = 0; l < LANES; ++l) item_max = max(item_max, lane_count[l]);
+  l_max[item] = item_max;
   barrier(CLK_LOCAL_MEM_FENCE);
   uint used = 0;
-  for (int r = 0; r < TILE_H; ++r) used = max(used, (uint)l_max[r]);
+  for (int r = 0; r < ITEMS; ++r) used = max(used, (uint)l_max[r]);
   const uint len = min(end - start, used);
 #ifndef ATOMIC_ACCUMULATE
-  for (uint k = len + (uint)row; k < end - start; k += TILE_H) {
+  for (uint k = len + (uint)item; k < end - start; k += ITEMS) {
     __global float* dst = partials + (size_t)sorted_vals[start + k] * PARTIALS;
     for (int q = 0; q < PARTIALS; ++q) dst[q] = 0.f;
   }
@@ -115,13 +118,13 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
     const uint b0 = start + bi * BATCH;
     const uint nb = min((uint)BATCH, start + len - b0);
     barrier(CLK_LOCAL_MEM_FENCE);
-    load_batch(&B, b0, nb, row, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
     for (uint k = nb; k-- > 0;) {
-      __local float* out = l_part + (k * TILE_H + row) * PARTIALS;
+      __local float* out = l_part + (k * ITEMS + item) * PARTIALS;
       const int pos = (int)(b0 - start + k);
       const float dy = B.v[k] - fy;
-      intW ok = (intW)(pos) < count;
+      intW ok = MASK((intW)(pos) < count);
       if (fabs(dy) > B.hh[k] || !any(ok)) {
         for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
         continue;
@@ -130,7 +133,7 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       const floatW power = (floatW)(-0.5f * B.cc[k] * dy * dy) - (floatW)(0.5f * B.ca[k]) * dx * dx - (floatW)(B.cb[k] * dy) * dx;
       const floatW G = exp(power);
       const floatW alpha = fmin((floatW)(ALPHA_MAX), (floatW)(B.o[k]) * G);
-      ok &= (power <= (floatW)(0.f)) & (alpha >= (floatW)(ALPHA_MIN));
+      ok &= MASK(power <= (floatW)(0.f)) & MASK(alpha >= (floatW)(ALPHA_MIN));
       if (!any(ok)) {
         for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
         continue;
@@ -148,7 +151,7 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
       // The cap binds where o·G > 0.99: α is constant there.
-      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & ((floatW)(B.o[k]) * G < (floatW)(ALPHA_MAX)));
+      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & MASK((floatW)(B.o[k]) * G < (floatW)(ALPHA_MAX)));
       const floatW v_power = v_alpha_px * (floatW)(B.o[k]) * G;
       out[PARTIAL_OPACITY] = hsum(v_alpha_px * G);
       out[PARTIAL_DEPTH] = hsum(w * dD);
@@ -160,12 +163,30 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       T = Tg;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
-    // Rows summed in a fixed order: bit-identical run to run.
-    for (uint k = (uint)row; k < nb; k += TILE_H) {
+    // Work-items summed in a fixed order: bit-identical run to run.
+#if ITEMS_X == 1
+    // CPU shape: one serial sum over the TILE_H rows per Gaussian.
+    for (uint k = (uint)item; k < nb; k += ITEMS) {
       float acc[PARTIALS];
       for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
-      for (int r = 0; r < TILE_H; ++r)
-        for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * TILE_H + r) * PARTIALS + q];
+      for (int r = 0; r < ITEMS; ++r)
+        for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * ITEMS + r) * PARTIALS + q];
+#else
+    // GPU shape: a tree over the ITEMS pixels, every Gaussian of the batch at once (log2(ITEMS)
+    // barriers per batch instead of a 256-term serial sum per Gaussian); item i adds item i + s.
+    int top = 1;  // the largest power of two below ITEMS (a compile-time constant)
+    while (top * 2 < ITEMS) top *= 2;
+    for (int s = top; s > 0; s >>= 1) {
+      if (item < s && item + s < ITEMS)
+        for (uint k = 0; k < nb; ++k)
+          for (int q = 0; q < PARTIALS; ++q)
+            l_part[(k * ITEMS + item) * PARTIALS + q] += l_part[(k * ITEMS + item + s) * PARTIALS + q];
+      barrier(CLK_LOCAL_MEM_FENCE);
+    }
+    for (uint k = (uint)item; k < nb; k += ITEMS) {
+      float acc[PARTIALS];
+      for (int q = 0; q < PARTIALS; ++q) acc[q] = l_part[k * ITEMS * PARTIALS + q];
+#endif
 #ifdef ATOMIC_ACCUMULATE
       __global float* dst = partials + (size_t)B.g[k] * PARTIALS;  // [n, PARTIALS], zeroed by the host
       for (int q = 0; q < PARTIALS; ++q)

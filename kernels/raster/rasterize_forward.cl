@@ -1,6 +1,7 @@
 // Forward alpha compositing (contract steps 5-7): one work-group per tile of TILE_W x TILE_H
-// pixels, one work-item per tile row holding its TILE_W pixels in the lanes of a float vector, so
-// PoCL runs the inner loop on SIMD registers. Gaussians arrive depth-sorted per tile and are staged
+// pixels; each work-item holds LANES pixels of a row in the lanes of a float vector (raster_defs.clh:
+// LANES == TILE_W, one work-item per row, runs the inner loop on PoCL's SIMD registers; LANES == 1,
+// one work-item per pixel, is the GPU shape). Gaussians arrive depth-sorted per tile and are staged
 // in local memory BATCH at a time. Besides the image it stores, per pixel, the final transmittance
 // and how far into the tile's list the pixel composited (what the backward pass starts from).
 // Partners: host/ops/raster/rasterizer.cpp, raster/rasterize_backward.cl, host/ref/raster/.
@@ -23,16 +24,27 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
                                 __global float* out_T,               // [H, W] final transmittance
                                 __global uint* out_count) {          // [H, W] list positions walked
   __local Batch B;
-  __local int l_busy[TILE_H];
   const uint tile = get_group_id(1) * tiles_x + get_group_id(0);
   const int row = get_local_id(1);
+  const int item = row * ITEMS_X + (int)get_local_id(0);
   const int py = (int)get_group_id(1) * TILE_H + row;
-  const int px0 = (int)get_group_id(0) * TILE_W;
+  const int px0 = (int)get_group_id(0) * TILE_W + (int)get_local_id(0) * LANES;
+#if ITEMS_X == 1
+  __local int l_busy[ITEMS];  // per row: any pixel still compositing
+#else
+  // With many work-items a flag set by atomic_or beats reading every item's flag. Two flags in
+  // turn: the one for the next batch is cleared while this one is read, a barrier after its last
+  // read and before its next use.
+  __local int l_busy[2];
+  int flag = 0;
+  if (item == 0) l_busy[0] = 0;
+  barrier(CLK_LOCAL_MEM_FENCE);
+#endif
   const float fy = (float)py + 0.5f;
   const floatW fxw = (floatW)((float)px0) + LANE_OFFSETS;
   const uint start = ranges[tile * 2 + 0], end = ranges[tile * 2 + 1];
 
-  intW active = (LANE_INDEX + px0 < width) & (intW)(py < height ? -1 : 0);
+  intW active = MASK(LANE_INDEX + px0 < width) & (intW)(py < height ? -1 : 0);
   floatW T = (floatW)(1.f);
   floatW C[CHANNELS];
   for (int c = 0; c < CHANNELS; ++c) C[c] = (floatW)(0.f);
@@ -42,13 +54,21 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
   for (uint b0 = start; b0 < end; b0 += BATCH) {
     // The whole tile stops once every row has saturated; the decision must be uniform because
     // every work-item has to reach the same barriers.
-    l_busy[row] = any(active);
+#if ITEMS_X == 1
+    l_busy[item] = any(active);
     barrier(CLK_LOCAL_MEM_FENCE);
     int busy = 0;
-    for (int r = 0; r < TILE_H; ++r) busy |= l_busy[r];
+    for (int r = 0; r < ITEMS; ++r) busy |= l_busy[r];
+#else
+    if (any(active)) atomic_or(&l_busy[flag], 1);
+    barrier(CLK_LOCAL_MEM_FENCE);
+    const int busy = l_busy[flag];
+    if (item == 0) l_busy[flag ^ 1] = 0;
+    flag ^= 1;
+#endif
     if (!busy) break;
     const uint nb = min((uint)BATCH, end - b0);
-    load_batch(&B, b0, nb, row, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
     if (!any(active)) continue;
     for (uint k = 0; k < nb; ++k) {
@@ -57,10 +77,10 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
       const floatW dx = (floatW)(B.u[k]) - fxw;
       const floatW power = (floatW)(-0.5f * B.cc[k] * dy * dy) - (floatW)(0.5f * B.ca[k]) * dx * dx - (floatW)(B.cb[k] * dy) * dx;
       const floatW alpha = fmin((floatW)(ALPHA_MAX), (floatW)(B.o[k]) * exp(power));
-      intW ok = active & (power <= (floatW)(0.f)) & (alpha >= (floatW)(ALPHA_MIN));
+      intW ok = active & MASK(power <= (floatW)(0.f)) & MASK(alpha >= (floatW)(ALPHA_MIN));
       if (!any(ok)) continue;
       const floatW next_T = T * ((floatW)(1.f) - alpha);
-      const intW saturated = ok & (next_T < (floatW)(T_MIN));
+      const intW saturated = ok & MASK(next_T < (floatW)(T_MIN));
       active &= ~saturated;
       ok &= ~saturated;
       const floatW w = select((floatW)(0.f), alpha * T, ok);
@@ -77,7 +97,7 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
   const size_t base = (size_t)py * (size_t)width + (size_t)px0;
   floatW rgb_out[CHANNELS];
   for (int c = 0; c < CHANNELS; ++c) rgb_out[c] = C[c] + T * (floatW)(background[c]);
-  if (px0 + TILE_W <= width) {
+  if (px0 + LANES <= width) {
     for (int c = 0; c < CHANNELS; ++c) vstoreW(rgb_out[c], 0, out_color + c * plane + base);
     vstoreW((floatW)(1.f) - T, 0, out_alpha + base);
     vstoreW(D, 0, out_depth + base);
@@ -85,8 +105,8 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
     vstoreW(as_uintW(count), 0, out_count + base);
   } else {
     // Ragged right edge: scalar stores for the lanes inside the image.
-    float tmp[TILE_W];
-    int cnt[TILE_W];
+    float tmp[LANES];
+    int cnt[LANES];
     const int lanes = width - px0;
     for (int c = 0; c < CHANNELS; ++c) {
       vstoreW(rgb_out[c], 0, tmp);

@@ -5,10 +5,12 @@ handsplat_area_tests(ops)
 # run in every raster case; tile-height sweeps; SSIM's wide rows; the pose chain, 85 s there), and
 # LPIPS's layer kernels, whose smallest device case (a reduced VGG) takes 35 s there; the conv,
 # pool and affine layers beneath them are checked in nn_layers.
+# The raster cases run in both compositing shapes (gtest parameters /lanes and /pixel); the GPU
+# shape's 256-item groups cost Oclgrind more, so it keeps to fewer of them.
 handsplat_oclgrind_test(ops.raster_forward
-  "RasterForward.MatchesReferenceWithFiveFeatureChannels:RasterForward.EmptySceneGivesBackground:RasterForward.SingleGaussianAndOnePixelImage:RasterForward.BehindTheCameraAndOffScreenAreCulled:RasterForward.OneGaussianCoveringTheWholeImage:RasterForward.BadCameraAndOptionsAreRejected")
+  "*RasterForward.MatchesReferenceWithFiveFeatureChannels/*:*RasterForward.EmptySceneGivesBackground/*:*RasterForward.SingleGaussianAndOnePixelImage/*:*RasterForward.BehindTheCameraAndOffScreenAreCulled/lanes:*RasterForward.OneGaussianCoveringTheWholeImage/lanes:*RasterForward.BadCameraAndOptionsAreRejected/lanes")
 handsplat_oclgrind_test(ops.raster_backward
-  "RasterBackward.RgbWithAlphaAndDepthMatchesReference:RasterBackward.FiveFeatureChannelsMatchReference:RasterBackward.SmallLocalMemoryGetsASmallerBatchAndTheSameGradients:RasterBackward.NoShapeFitsTheLocalMemoryNamesKernelNeedAndLimit:RasterBackward.EmptySceneAndCulledGaussiansGetZeroGradients")
+  "*RasterBackward.RgbWithAlphaAndDepthMatchesReference/lanes:*RasterBackward.TinySceneMatchesReference/pixel:*RasterBackward.FiveFeatureChannelsMatchReference/lanes:*RasterBackward.SmallLocalMemoryGetsASmallerBatchAndTheSameGradients/lanes:*RasterBackward.NoShapeFitsTheLocalMemoryNamesKernelNeedAndLimit/*:*RasterBackward.EmptySceneAndCulledGaussiansGetZeroGradients/lanes")
 handsplat_oclgrind_test(ops.radix_sort "RadixSortTest.ExtremeKeys:RadixSortTest.RejectsShortBuffers")
 handsplat_oclgrind_test(ops.loss_lbs "LossLbs.*")
 handsplat_oclgrind_test(ops.loss_mask "LossMask.L1AndL2OnOddSizes:LossMask.EmptyAndFullMasks:LossMask.UnionIsPixelwiseMax")

@@ -6,6 +6,7 @@
 
 #include <random>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/raster_compare.hpp"
 #include "support/raster_scenes.hpp"
@@ -13,11 +14,9 @@
 namespace handsplat::test {
 namespace {
 
-// Each gradient entry sums float32 contributions over up to a few hundred pixels with mixed signs;
-// the rounding error is relative to the sum of magnitudes, not to the (possibly cancelling)
-// result, hence the tolerance: 1e-4 relative plus 1e-5 of the buffer's largest entry.
-constexpr double kGradRtol = 1e-4;
-constexpr double kGradAtolRel = 1e-5;
+// Shared with `handsplat selftest`; the reasons are in handsplat/ref/tolerances.hpp.
+constexpr double kGradRtol = ref::tol::kRasterGrad.rtol;
+constexpr double kGradAtolRel = ref::tol::kRasterGrad.atol_rel;
 
 struct Weights {
   std::vector<float> color, alpha, depth;
@@ -37,8 +36,14 @@ Weights random_weights(int w, int h, int c, unsigned seed, const std::vector<cha
   return out;
 }
 
-class RasterBackward : public ClTest {
+// Every case runs in both compositing shapes (ops::RasterShape), as in test_raster_forward.cpp.
+class RasterBackward : public ClTest, public ::testing::WithParamInterface<ops::RasterShape> {
  protected:
+  static ops::RasterOptions options() {
+    ops::RasterOptions o;
+    o.shape = GetParam();
+    return o;
+  }
   raster::GaussianGrads device_grads(const raster::Gaussians& g, const raster::Camera& cam, const std::vector<float>& bg,
                                      const ops::RasterOptions& opt, const Weights& w, bool with_alpha_depth) {
     return device_grads(ctx_, queue_, g, cam, bg, opt, w, with_alpha_depth);
@@ -66,7 +71,7 @@ class RasterBackward : public ClTest {
     const int C = spec.color.output_channels();
     const auto skip = ambiguous_pixels(cam, gd);
     const auto w = random_weights(cam.width, cam.height, C, spec.seed + 100, skip);
-    ops::RasterOptions opt;
+    ops::RasterOptions opt = options();
     opt.color = spec.color;
     opt.deterministic = deterministic;
     const auto got = device_grads(g, cam, bg, opt, w, with_alpha_depth);
@@ -101,22 +106,32 @@ SceneSpec small_scene(unsigned seed) {
   return s;
 }
 
-TEST_F(RasterBackward, RgbColourOnlyMatchesReference) { compare(small_scene(1), {0.2f, 0.4f, 0.6f}, false); }
+TEST_P(RasterBackward, RgbColourOnlyMatchesReference) { compare(small_scene(1), {0.2f, 0.4f, 0.6f}, false); }
 
-TEST_F(RasterBackward, RgbWithAlphaAndDepthMatchesReference) { compare(small_scene(2), {0.f, 0.f, 0.f}, true); }
+TEST_P(RasterBackward, RgbWithAlphaAndDepthMatchesReference) { compare(small_scene(2), {0.f, 0.f, 0.f}, true); }
 
-TEST_F(RasterBackward, DeterministicModeMatchesReference) {
+// Four ragged tiles and a few Gaussians: the case the Oclgrind pass runs in the pixel shape, whose
+// 256-item groups cost it seconds per tile.
+TEST_P(RasterBackward, TinySceneMatchesReference) {
+  auto s = small_scene(4);
+  s.count = 30;
+  s.width = 20;
+  s.height = 18;
+  compare(s, {0.1f, 0.f, 0.3f}, true);
+}
+
+TEST_P(RasterBackward, DeterministicModeMatchesReference) {
   compare(small_scene(1), {0.2f, 0.4f, 0.6f}, false, true);
   compare(small_scene(2), {0.f, 0.f, 0.f}, true, true);
 }
 
-TEST_F(RasterBackward, FiveFeatureChannelsMatchReference) {
+TEST_P(RasterBackward, FiveFeatureChannelsMatchReference) {
   auto s = small_scene(3);
   s.color = raster::ColorMode::features(5);
   compare(s, {0.f, 0.1f, 0.2f, 0.3f, 0.4f}, true);
 }
 
-TEST_F(RasterBackward, ShDegrees0To3MatchReference) {
+TEST_P(RasterBackward, ShDegrees0To3MatchReference) {
   for (int deg = 0; deg <= 3; ++deg) {
     auto s = small_scene(20 + deg);
     s.color = raster::ColorMode::sh(deg);
@@ -124,15 +139,17 @@ TEST_F(RasterBackward, ShDegrees0To3MatchReference) {
   }
 }
 
-TEST_F(RasterBackward, GradientsAreBitIdenticalRunToRun) {
+TEST_P(RasterBackward, GradientsAreBitIdenticalRunToRun) {
+  // Many Gaussians per tile, so the sums and the atomic adds have something to reorder; small
+  // enough for rusticl's llvmpipe (7 s in the lanes shape there, 3 s in the pixel shape).
   SceneSpec s;
-  s.count = 2000;
-  s.width = 96;
-  s.height = 80;
+  s.count = 800;
+  s.width = 64;
+  s.height = 56;
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
   const auto w = random_weights(cam.width, cam.height, 3, 9, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
-  ops::RasterOptions det;
+  ops::RasterOptions det = options();
   det.deterministic = true;
   const auto a = device_grads(g, cam, {0.f, 0.f, 0.f}, det, w, true);
   const auto b = device_grads(g, cam, {0.f, 0.f, 0.f}, det, w, true);
@@ -142,7 +159,7 @@ TEST_F(RasterBackward, GradientsAreBitIdenticalRunToRun) {
   EXPECT_EQ(a.opacities, b.opacities);
   EXPECT_EQ(a.colors, b.colors);
   // The atomic mode adds the same per-tile partials in another order: equal up to rounding.
-  const auto c = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  const auto c = device_grads(g, cam, {0.f, 0.f, 0.f}, options(), w, true);
   expect_grads_near(c.means, std::vector<double>(a.means.begin(), a.means.end()), 1e-4, 1e-6, "atomic v_means");
   expect_grads_near(c.opacities, std::vector<double>(a.opacities.begin(), a.opacities.end()), 1e-4, 1e-6, "atomic v_opacities");
   expect_grads_near(c.colors, std::vector<double>(a.colors.begin(), a.colors.end()), 1e-4, 1e-6, "atomic v_colors");
@@ -151,12 +168,12 @@ TEST_F(RasterBackward, GradientsAreBitIdenticalRunToRun) {
 // A device with 32 KiB of local memory (the OpenCL 1.2 minimum; rusticl, Oclgrind, many mobile
 // GPUs) cannot stage 64 Gaussians' partials for 16 rows: the backward pass walks in smaller batches,
 // which changes no partial, so deterministic gradients stay bit-identical to the default shape's.
-TEST_F(RasterBackward, SmallLocalMemoryGetsASmallerBatchAndTheSameGradients) {
+TEST_P(RasterBackward, SmallLocalMemoryGetsASmallerBatchAndTheSameGradients) {
   const auto s = small_scene(1);
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
   const auto w = random_weights(cam.width, cam.height, 3, 5, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
-  ops::RasterOptions det;
+  ops::RasterOptions det = options();
   det.deterministic = true;
   ocl::ContextOptions small_options;
   small_options.max_local_mem_bytes = 32 * 1024;
@@ -165,9 +182,12 @@ TEST_F(RasterBackward, SmallLocalMemoryGetsASmallerBatchAndTheSameGradients) {
   int full_batch = 0, small_batch = 0;
   const auto a = device_grads(ctx_, queue_, g, cam, {0.f, 0.f, 0.f}, det, w, true, &full_batch);
   const auto b = device_grads(small, small_queue, g, cam, {0.f, 0.f, 0.f}, det, w, true, &small_batch);
-  if (ctx_.info().local_mem_bytes >= 64 * 1024) EXPECT_EQ(full_batch, 64);
+  // 32 KiB holds 16-32 Gaussians' partials for 16 rows, but only 1-2 for 256 pixels.
+  const bool pixel = GetParam() == ops::RasterShape::kPixel;
+  if (!pixel && ctx_.info().local_mem_bytes >= 64 * 1024) EXPECT_EQ(full_batch, 64);
   EXPECT_LT(small_batch, 64);
-  EXPECT_GE(small_batch, 16);
+  EXPECT_LE(small_batch, full_batch);
+  EXPECT_GE(small_batch, pixel ? 1 : 16);
   EXPECT_EQ(a.means, b.means);
   EXPECT_EQ(a.quats, b.quats);
   EXPECT_EQ(a.scales, b.scales);
@@ -175,40 +195,46 @@ TEST_F(RasterBackward, SmallLocalMemoryGetsASmallerBatchAndTheSameGradients) {
   EXPECT_EQ(a.colors, b.colors);
 }
 
-TEST_F(RasterBackward, NoShapeFitsTheLocalMemoryNamesKernelNeedAndLimit) {
+TEST_P(RasterBackward, NoShapeFitsTheLocalMemoryNamesKernelNeedAndLimit) {
   SceneSpec s;
   s.count = 10;
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
   const auto w = random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  // The forward pass fits (with 8 Gaussians a batch for 16 rows, 16 for 256 pixels); one Gaussian's
+  // partials for every work-item do not.
+  const cl_ulong limit = GetParam() == ops::RasterShape::kPixel ? 2048 : 512;
   ocl::ContextOptions tiny_options;
-  tiny_options.max_local_mem_bytes = 512;  // the forward pass fits with 8 Gaussians a batch; 16 rows of partials do not
+  tiny_options.max_local_mem_bytes = limit;
   ocl::Context tiny(tiny_options);
   ocl::Queue tiny_queue = tiny.make_queue();
   try {
-    device_grads(tiny, tiny_queue, g, cam, {0.f, 0.f, 0.f}, {}, w, false);
+    device_grads(tiny, tiny_queue, g, cam, {0.f, 0.f, 0.f}, options(), w, false);
     FAIL() << "expected an error";
   } catch (const std::runtime_error& e) {
     const std::string msg = e.what();
     EXPECT_NE(msg.find("rasterize_backward"), std::string::npos) << msg;
     EXPECT_NE(msg.find("bytes of local memory"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("the device has 512"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("the device has " + std::to_string(limit)), std::string::npos) << msg;
   }
 }
 
-TEST_F(RasterBackward, EmptySceneAndCulledGaussiansGetZeroGradients) {
+TEST_P(RasterBackward, EmptySceneAndCulledGaussiansGetZeroGradients) {
   SceneSpec s;
   s.count = 20;
   const auto cam = scene_camera(s);
   auto g = random_scene(s, cam);
   for (size_t i = 0; i < g.size(); ++i) g.means[i * 3 + 2] = -5.f;  // all behind the camera
   const auto w = random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
-  const auto grads = device_grads(g, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  const auto grads = device_grads(g, cam, {0.f, 0.f, 0.f}, options(), w, true);
   for (float v : grads.means) ASSERT_EQ(v, 0.f);
   for (float v : grads.opacities) ASSERT_EQ(v, 0.f);
-  const auto none = device_grads(raster::Gaussians{}, cam, {0.f, 0.f, 0.f}, {}, w, true);
+  const auto none = device_grads(raster::Gaussians{}, cam, {0.f, 0.f, 0.f}, options(), w, true);
   EXPECT_TRUE(none.means.empty());
 }
+
+INSTANTIATE_TEST_SUITE_P(Shapes, RasterBackward, ::testing::Values(ops::RasterShape::kLanes, ops::RasterShape::kPixel),
+                         [](const auto& info) { return std::string(ops::shape_name(info.param)); });
 
 }  // namespace
 }  // namespace handsplat::test

@@ -9,6 +9,7 @@
 #include <map>
 #include <set>
 
+#include "handsplat/ref/tolerances.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/raster_compare.hpp"
 #include "support/raster_scenes.hpp"
@@ -16,14 +17,19 @@
 namespace handsplat::test {
 namespace {
 
-// float32 compositing of up to ~100 Gaussians per pixel: each step rounds at ~6e-8 relative, so
-// the accumulated error stays below 1e-5 for values of order 1. Depth (metres, up to ~6) is
-// compared relatively.
-constexpr double kImageAtol = 1e-5;
-constexpr double kImageRtol = 1e-5;
+// Shared with `handsplat selftest`; the reasons are in handsplat/ref/tolerances.hpp.
+constexpr double kImageAtol = ref::tol::kRasterImage.atol;
+constexpr double kImageRtol = ref::tol::kRasterImage.rtol;
 
-class RasterForward : public ClTest {
+// Every case runs in both compositing shapes (ops::RasterShape): the CPU shape of float vectors
+// per tile row and the GPU shape of one work-item per pixel, on whatever device runs the tests.
+class RasterForward : public ClTest, public ::testing::WithParamInterface<ops::RasterShape> {
  protected:
+  static ops::RasterOptions options() {
+    ops::RasterOptions o;
+    o.shape = GetParam();
+    return o;
+  }
   void compare(const SceneSpec& spec, const ops::RasterOptions& opt, const std::vector<float>& bg) {
     const auto cam = scene_camera(spec);
     const auto g = random_scene(spec, cam);
@@ -42,7 +48,7 @@ class RasterForward : public ClTest {
   }
 };
 
-TEST_F(RasterForward, MatchesReferenceWithRgbFeatures) {
+TEST_P(RasterForward, MatchesReferenceWithRgbFeatures) {
   for (unsigned seed : {1u, 2u, 3u}) {
     SceneSpec s;
     s.seed = seed;
@@ -52,22 +58,22 @@ TEST_F(RasterForward, MatchesReferenceWithRgbFeatures) {
     s.log_scale_min = -3.5;
     s.log_scale_max = -2.0;
     s.frustum_margin = 1.3;  // some Gaussians straddle or miss the image
-    compare(s, {}, {0.1f, 0.2f, 0.3f});
+    compare(s, options(), {0.1f, 0.2f, 0.3f});
   }
 }
 
-TEST_F(RasterForward, MatchesReferenceWithFiveFeatureChannels) {
+TEST_P(RasterForward, MatchesReferenceWithFiveFeatureChannels) {
   SceneSpec s;
   s.color = raster::ColorMode::features(5);
   s.count = 150;
   s.width = 33;
   s.height = 20;
-  ops::RasterOptions opt;
+  ops::RasterOptions opt = options();
   opt.color = s.color;
   compare(s, opt, {0.f, 1.f, 0.5f, -1.f, 2.f});
 }
 
-TEST_F(RasterForward, MatchesReferenceWithShDegrees0To3) {
+TEST_P(RasterForward, MatchesReferenceWithShDegrees0To3) {
   for (int deg = 0; deg <= 3; ++deg) {
     SceneSpec s;
     s.color = raster::ColorMode::sh(deg);
@@ -75,13 +81,13 @@ TEST_F(RasterForward, MatchesReferenceWithShDegrees0To3) {
     s.width = 40;
     s.height = 30;
     s.seed = 10 + deg;
-    ops::RasterOptions opt;
+    ops::RasterOptions opt = options();
     opt.color = s.color;
     compare(s, opt, {0.f, 0.f, 0.f});
   }
 }
 
-TEST_F(RasterForward, ImagesAreIdenticalAcrossTileHeights) {
+TEST_P(RasterForward, ImagesAreIdenticalAcrossTileHeights) {
   SceneSpec s;
   s.count = 400;
   s.width = 50;
@@ -89,10 +95,10 @@ TEST_F(RasterForward, ImagesAreIdenticalAcrossTileHeights) {
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
   const std::vector<float> bg = {0.3f, 0.3f, 0.3f};
-  ops::RasterOptions base;
+  ops::RasterOptions base = options();
   const auto want = render_device(ctx_, queue_, g, cam, bg, base);
   for (int th : {1, 4, 8, 13, 32}) {
-    ops::RasterOptions o;
+    ops::RasterOptions o = options();
     o.tile_height = th;
     o.batch = th == 13 ? 17 : 64;
     const auto got = render_device(ctx_, queue_, g, cam, bg, o);
@@ -102,7 +108,7 @@ TEST_F(RasterForward, ImagesAreIdenticalAcrossTileHeights) {
   }
 }
 
-TEST_F(RasterForward, OtherTileWidthsAgreeWithinRounding) {
+TEST_P(RasterForward, OtherTileWidthsAgreeWithinRounding) {
   // Lane width changes the vector exp() the device library picks, which may round differently
   // in the last bit; the composited result must still agree far below the reference tolerance.
   SceneSpec s;
@@ -112,9 +118,9 @@ TEST_F(RasterForward, OtherTileWidthsAgreeWithinRounding) {
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
   const std::vector<float> bg = {0.f, 0.f, 0.f};
-  const auto want = render_device(ctx_, queue_, g, cam, bg, {});
+  const auto want = render_device(ctx_, queue_, g, cam, bg, options());
   for (int tw : {4, 8}) {
-    ops::RasterOptions o;
+    ops::RasterOptions o = options();
     o.tile_width = tw;
     const auto got = render_device(ctx_, queue_, g, cam, bg, o);
     const auto skip = ambiguous_pixels(cam, ref::to_double(g));
@@ -128,7 +134,7 @@ TEST_F(RasterForward, OtherTileWidthsAgreeWithinRounding) {
 
 // Stage check: every tile's list equals std::stable_sort by (depth key, index) of the Gaussians
 // whose tile rectangle holds the tile, and every pixel's reference contributors are in its list.
-TEST_F(RasterForward, TileListsAreExactAndCoverEveryContributingPixel) {
+TEST_P(RasterForward, TileListsAreExactAndCoverEveryContributingPixel) {
   SceneSpec s;
   s.count = 500;
   s.width = 70;
@@ -136,7 +142,7 @@ TEST_F(RasterForward, TileListsAreExactAndCoverEveryContributingPixel) {
   s.frustum_margin = 1.2;
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
-  ops::Rasterizer r(ctx_, {});
+  ops::Rasterizer r(ctx_, options());
   ops::DeviceGaussians dg;
   dg.upload(ctx_, queue_, g);
   ops::RasterFrame f;
@@ -185,11 +191,11 @@ TEST_F(RasterForward, TileListsAreExactAndCoverEveryContributingPixel) {
   EXPECT_GT(checked, 1000u);
 }
 
-TEST_F(RasterForward, EmptySceneGivesBackground) {
+TEST_P(RasterForward, EmptySceneGivesBackground) {
   raster::Gaussians g;
   SceneSpec s;
   const auto cam = scene_camera(s);
-  const auto img = render_device(ctx_, queue_, g, cam, {0.25f, 0.5f, 1.f}, {});
+  const auto img = render_device(ctx_, queue_, g, cam, {0.25f, 0.5f, 1.f}, options());
   const size_t P = static_cast<size_t>(cam.width) * cam.height;
   for (size_t p = 0; p < P; ++p) {
     ASSERT_EQ(img.color[p], 0.25f);
@@ -221,12 +227,12 @@ raster::Camera simple_camera(int w, int h) {
   return c;
 }
 
-TEST_F(RasterForward, SingleGaussianAndOnePixelImage) {
-  compare(one_gaussian(0.01f, -0.02f, 3.f, 0.05f, 0.7f), simple_camera(19, 23), {}, {0.f, 0.f, 0.f}, "one Gaussian");
-  compare(one_gaussian(0.f, 0.f, 3.f, 0.5f, 0.7f), simple_camera(1, 1), {}, {0.2f, 0.2f, 0.2f}, "1x1 image");
+TEST_P(RasterForward, SingleGaussianAndOnePixelImage) {
+  compare(one_gaussian(0.01f, -0.02f, 3.f, 0.05f, 0.7f), simple_camera(19, 23), options(), {0.f, 0.f, 0.f}, "one Gaussian");
+  compare(one_gaussian(0.f, 0.f, 3.f, 0.5f, 0.7f), simple_camera(1, 1), options(), {0.2f, 0.2f, 0.2f}, "1x1 image");
 }
 
-TEST_F(RasterForward, BehindTheCameraAndOffScreenAreCulled) {
+TEST_P(RasterForward, BehindTheCameraAndOffScreenAreCulled) {
   raster::Gaussians g = one_gaussian(0.f, 0.f, -2.f, 0.3f, 0.9f);  // behind
   const auto off = one_gaussian(50.f, 0.f, 2.f, 0.01f, 0.9f);        // far right of the frustum
   g.resize(2);
@@ -240,11 +246,11 @@ TEST_F(RasterForward, BehindTheCameraAndOffScreenAreCulled) {
   for (float a : img.alpha) ASSERT_EQ(a, 0.f);
 }
 
-TEST_F(RasterForward, OneGaussianCoveringTheWholeImage) {
-  compare(one_gaussian(0.f, 0.f, 1.f, 2.f, 0.5f), simple_camera(67, 45), {}, {0.f, 1.f, 0.f}, "covering");
+TEST_P(RasterForward, OneGaussianCoveringTheWholeImage) {
+  compare(one_gaussian(0.f, 0.f, 1.f, 2.f, 0.5f), simple_camera(67, 45), options(), {0.f, 1.f, 0.f}, "covering");
 }
 
-TEST_F(RasterForward, OpaqueStackStopsAtTheTransmittanceThreshold) {
+TEST_P(RasterForward, OpaqueStackStopsAtTheTransmittanceThreshold) {
   // Ten nearly opaque Gaussians on the axis, each leaving T·(1 − α) ≈ T·0.016 at the pixel nearest
   // the centre: T ≈ 2.5e-4 after two, and the third would take it below 1e-4, so the pixel stops.
   raster::Gaussians g;
@@ -258,30 +264,30 @@ TEST_F(RasterForward, OpaqueStackStopsAtTheTransmittanceThreshold) {
   }
   const auto cam = simple_camera(24, 24);
   compare(g, cam, {}, {1.f, 1.f, 1.f}, "opaque stack");
-  const auto img = render_device(ctx_, queue_, g, cam, {1.f, 1.f, 1.f}, {});
+  const auto img = render_device(ctx_, queue_, g, cam, {1.f, 1.f, 1.f}, options());
   const size_t centre = 12 * 24 + 12;
   EXPECT_EQ(img.count[centre], 2u);  // stopped before the third
   EXPECT_GT(img.alpha[centre], 0.999f);
   EXPECT_LT(img.alpha[centre], 1.f - 1e-4f);
 }
 
-TEST_F(RasterForward, ZeroAndHugeScalesAndUnnormalisedQuaternions) {
+TEST_P(RasterForward, ZeroAndHugeScalesAndUnnormalisedQuaternions) {
   auto g = one_gaussian(0.f, 0.f, 3.f, 0.f, 0.8f);  // zero scale: Σ₂ = 0.3 I, a sub-pixel dot
-  compare(g, simple_camera(16, 16), {}, {0.f, 0.f, 0.f}, "zero scale");
+  compare(g, simple_camera(16, 16), options(), {0.f, 0.f, 0.f}, "zero scale");
   g = one_gaussian(0.f, 0.f, 3.f, 1e3f, 0.8f);  // huge: a near-constant veil
-  compare(g, simple_camera(20, 12), {}, {0.f, 0.f, 0.f}, "huge scale");
+  compare(g, simple_camera(20, 12), options(), {0.f, 0.f, 0.f}, "huge scale");
   SceneSpec s;
   s.count = 100;
   const auto cam = scene_camera(s);
   auto a = random_scene(s, cam);
   auto b = a;
   for (size_t i = 0; i < b.quats.size(); ++i) b.quats[i] *= 3.7f;
-  const auto ia = render_device(ctx_, queue_, a, cam, {0.f, 0.f, 0.f}, {});
-  const auto ib = render_device(ctx_, queue_, b, cam, {0.f, 0.f, 0.f}, {});
+  const auto ia = render_device(ctx_, queue_, a, cam, {0.f, 0.f, 0.f}, options());
+  const auto ib = render_device(ctx_, queue_, b, cam, {0.f, 0.f, 0.f}, options());
   for (size_t p = 0; p < ia.alpha.size(); ++p) ASSERT_NEAR(ia.alpha[p], ib.alpha[p], 1e-5);
 }
 
-TEST_F(RasterForward, NonFiniteInputsAreRejected) {
+TEST_P(RasterForward, NonFiniteInputsAreRejected) {
   SceneSpec s;
   s.count = 10;
   const auto cam = scene_camera(s);
@@ -291,7 +297,7 @@ TEST_F(RasterForward, NonFiniteInputsAreRejected) {
     std::vector<float>* v[] = {&g.means, &g.quats, &g.scales, &g.opacities, &g.colors};
     (*v[field])[field] = field == 2 ? std::numeric_limits<float>::infinity() : nan;
     try {
-      render_device(ctx_, queue_, g, cam, {0.f, 0.f, 0.f}, {});
+      render_device(ctx_, queue_, g, cam, {0.f, 0.f, 0.f}, options());
       FAIL() << "expected an error for field " << field;
     } catch (const std::runtime_error& e) {
       EXPECT_NE(std::string(e.what()).find("1 of 10 Gaussians"), std::string::npos) << e.what();
@@ -299,18 +305,21 @@ TEST_F(RasterForward, NonFiniteInputsAreRejected) {
   }
 }
 
-TEST_F(RasterForward, BadCameraAndOptionsAreRejected) {
+TEST_P(RasterForward, BadCameraAndOptionsAreRejected) {
   auto cam = simple_camera(16, 16);
   cam.width = 0;
-  EXPECT_THROW(render_device(ctx_, queue_, {}, cam, {0.f, 0.f, 0.f}, {}), std::invalid_argument);
+  EXPECT_THROW(render_device(ctx_, queue_, {}, cam, {0.f, 0.f, 0.f}, options()), std::invalid_argument);
   cam = simple_camera(16, 16);
   cam.height = 16385;
-  EXPECT_THROW(render_device(ctx_, queue_, {}, cam, {0.f, 0.f, 0.f}, {}), std::invalid_argument);
-  ops::RasterOptions o;
+  EXPECT_THROW(render_device(ctx_, queue_, {}, cam, {0.f, 0.f, 0.f}, options()), std::invalid_argument);
+  ops::RasterOptions o = options();
   o.tile_width = 5;
   EXPECT_THROW(ops::Rasterizer(ctx_, o), std::invalid_argument);
-  EXPECT_THROW(render_device(ctx_, queue_, {}, simple_camera(4, 4), {0.f}, {}), std::invalid_argument);
+  EXPECT_THROW(render_device(ctx_, queue_, {}, simple_camera(4, 4), {0.f}, options()), std::invalid_argument);
 }
+
+INSTANTIATE_TEST_SUITE_P(Shapes, RasterForward, ::testing::Values(ops::RasterShape::kLanes, ops::RasterShape::kPixel),
+                         [](const auto& info) { return std::string(ops::shape_name(info.param)); });
 
 }  // namespace
 }  // namespace handsplat::test

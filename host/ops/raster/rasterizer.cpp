@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 
 namespace handsplat::ops {
@@ -15,13 +16,17 @@ namespace {
 
 constexpr size_t kGaussianGroup = 64;
 
+// Work-items across a tile row: one per pixel in the GPU shape, one per row in the CPU shape.
+int items_x(const RasterOptions& o) { return o.shape == RasterShape::kPixel ? o.tile_width : 1; }
+int lanes(const RasterOptions& o) { return o.shape == RasterShape::kPixel ? 1 : o.tile_width; }
+
 // Each program gets only the knobs it reads, so e.g. a new tile height does not recompile the
 // projection backward; fewer distinct programs means fewer cold compiles.
 std::string build_options(const RasterOptions& o, bool tiles, bool sh, bool batch) {
   std::string s = fmt::format("-DCHANNELS={}", o.color.output_channels());
   if (sh) s += fmt::format(" -DSH_DEGREE={}", o.color.kind == raster::ColorKind::kSh ? o.color.sh_degree : -1);
   if (tiles) s += fmt::format(" -DTILE_W={} -DTILE_H={}", o.tile_width, o.tile_height);
-  if (batch) s += fmt::format(" -DBATCH={}", o.batch);
+  if (batch) s += fmt::format(" -DBATCH={} -DLANES={}", o.batch, lanes(o));
   return s;
 }
 
@@ -44,14 +49,14 @@ bool same_mode(const raster::ColorMode& a, const raster::ColorMode& b) {
 
 // Local memory the compositing kernels declare, in bytes: the staged Batch of
 // kernels/raster/composite_common.clh (8 floats, CHANNELS colours and 2 indices per Gaussian) and a
-// flag per row, plus, in the backward pass, one partial per (Gaussian of the batch, row, value).
+// flag per work-item (two in all in the GPU shape), plus, in the backward pass, one partial per
+// (Gaussian of the batch, work-item, value) and a count per work-item.
 size_t batch_bytes(int batch, int channels) { return 4 * static_cast<size_t>(batch) * (10 + channels); }
-size_t forward_local_bytes(int batch, int tile_height, int channels) {
-  return batch_bytes(batch, channels) + 4 * static_cast<size_t>(tile_height);
+size_t forward_local_bytes(int batch, size_t items, int channels) {
+  return batch_bytes(batch, channels) + 4 * std::max<size_t>(items, 2);
 }
-size_t backward_local_bytes(int batch, int tile_height, int channels) {
-  return batch_bytes(batch, channels) + 4 * static_cast<size_t>(batch) * tile_height * (7 + channels) +
-         4 * static_cast<size_t>(tile_height);
+size_t backward_local_bytes(int batch, size_t items, int channels) {
+  return batch_bytes(batch, channels) + 4 * static_cast<size_t>(batch) * items * (7 + channels) + 4 * items;
 }
 
 // Halves `batch` until `need(batch)` fits in the device's local memory; 0 when not even one does.
@@ -66,6 +71,33 @@ int bits_for(size_t values) {  // bits needed to represent 0 .. values-1
 }
 
 }  // namespace
+
+const char* shape_name(RasterShape shape) {
+  switch (shape) {
+    case RasterShape::kLanes: return "lanes";
+    case RasterShape::kPixel: return "pixel";
+    default: return "auto";
+  }
+}
+
+RasterShape parse_shape(const std::string& text, const std::string& what) {
+  for (auto s : {RasterShape::kAuto, RasterShape::kLanes, RasterShape::kPixel})
+    if (text == shape_name(s)) return s;
+  throw std::invalid_argument(fmt::format("{} is '{}', expected auto, lanes or pixel", what, text));
+}
+
+RasterShape resolve_shape(RasterShape shape, const ocl::DeviceInfo& device) {
+  if (shape != RasterShape::kAuto) return shape;
+  if (const char* env = std::getenv("HANDSPLAT_RASTER_SHAPE"); env && *env) {
+    const RasterShape s = parse_shape(env, "HANDSPLAT_RASTER_SHAPE");
+    if (s != RasterShape::kAuto) return s;
+  }
+  // Scalar code on one work-item per pixel is what GPUs (and drivers that vectorise across
+  // work-items, which report a preferred width of 1, like rusticl's llvmpipe) run best; PoCL packs
+  // the CPU shape's float16 rows into its SIMD registers instead.
+  const bool gpu = device.type.find("GPU") != std::string::npos;
+  return gpu || device.preferred_float_vector_width == 1 ? RasterShape::kPixel : RasterShape::kLanes;
+}
 
 void validate_camera(const raster::Camera& c) {
   auto bad = [](const std::string& what) { throw std::invalid_argument("camera: " + what); };
@@ -142,8 +174,9 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
                                            bool backward) {
   const auto& info = ctx_.info();
   const int C = shape.color.output_channels();
+  const size_t items = static_cast<size_t>(items_x(shape)) * static_cast<size_t>(shape.tile_height);
   auto need = [&](int b) {
-    return backward ? backward_local_bytes(b, shape.tile_height, C) : forward_local_bytes(b, shape.tile_height, C);
+    return backward ? backward_local_bytes(b, items, C) : forward_local_bytes(b, items, C);
   };
   // The estimate picks the first batch to try; the driver's CL_KERNEL_LOCAL_MEM_SIZE, which may
   // add its own, has the last word.
@@ -152,11 +185,11 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
     shape.batch = batch;
     ocl::Kernel k(ctx_.program("raster/" + name + ".cl", build_options(shape, true, false, true) + extra), name);
     const auto& l = k.limits();
-    if (static_cast<size_t>(shape.tile_height) > l.work_group_size)
+    if (items > l.work_group_size)
       throw std::runtime_error(fmt::format(
-          "{}: a tile of {} rows needs a work-group of {} work-items; the device allows {} for this kernel "
-          "(CL_KERNEL_WORK_GROUP_SIZE); choose a smaller tile height",
-          name, shape.tile_height, shape.tile_height, l.work_group_size));
+          "{}: a tile of {} rows in the {} shape needs a work-group of {} work-items; the device allows {} for this "
+          "kernel (CL_KERNEL_WORK_GROUP_SIZE); choose a smaller tile height",
+          name, shape.tile_height, shape_name(shape.shape), items, l.work_group_size));
     if (l.local_mem_bytes <= std::min(l.device_local_mem_bytes, info.local_mem_bytes)) return k;
     batch = batch > 1 ? batch / 2 : 0;
   }
@@ -168,9 +201,11 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
 
 Rasterizer::Rasterizer(ocl::Context& ctx, const RasterOptions& options) : ctx_(ctx), options_(options), scan_(ctx), sort_(ctx) {
   check_options(options_);
-  // A tile row per work-item: a device with smaller work-groups than the tile height gets shorter
-  // tiles (the image does not depend on the tile shape).
-  while (static_cast<size_t>(options_.tile_height) > ctx.info().max_work_group_size && options_.tile_height > 1)
+  options_.shape = resolve_shape(options_.shape, ctx.info());
+  // A device with smaller work-groups than a tile's work-items gets shorter tiles (the image does
+  // not depend on the tile shape).
+  while (static_cast<size_t>(items_x(options_) * options_.tile_height) > ctx.info().max_work_group_size &&
+         options_.tile_height > 1)
     options_.tile_height /= 2;
   project_ = ocl::Kernel(ctx.program("raster/project_gaussians.cl", build_options(options_, true, true, false)),
                          "project_gaussians");
@@ -282,12 +317,13 @@ void Rasterizer::forward(ocl::Queue& q, const DeviceGaussians& g, const raster::
   ranges_.args(static_cast<cl_uint>(pairs), f.pair_keys.get(), f.ranges.get());
   q.launch(ranges_, cl::NDRange(ocl::round_up(pairs, kGaussianGroup)), group);
 
-  // 5. Compositing: one work-group per tile, one work-item per tile row.
+  // 5. Compositing: one work-group per tile, one work-item per tile row (CPU shape) or pixel (GPU shape).
+  const size_t ix = static_cast<size_t>(items_x(options_));
   forward_.args(W, H, static_cast<cl_uint>(f.tiles_x), f.ranges.get(), f.pair_vals.get(), f.pair_gaussian.get(),
                 f.xy.get(), f.conic.get(), g.opacities.get(), f.depths.get(), f.radius.get(), f.rgb.get(),
                 f.background.get(), f.color.get(), f.alpha.get(), f.depth.get(), f.final_T.get(), f.final_count.get());
-  q.launch(forward_, cl::NDRange(f.tiles_x, static_cast<size_t>(f.tiles_y) * options_.tile_height),
-           cl::NDRange(1, options_.tile_height));
+  q.launch(forward_, cl::NDRange(f.tiles_x * ix, static_cast<size_t>(f.tiles_y) * options_.tile_height),
+           cl::NDRange(ix, options_.tile_height));
 }
 
 void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& f,
@@ -323,8 +359,9 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
                  f.final_T.get(), f.final_count.get(), v_color.get(), v_alpha ? v_alpha->get() : v_color.get(),
                  v_depth ? v_depth->get() : v_color.get(),
                  options_.deterministic ? f.partials.get() : f.summed.get());
-  q.launch(backward_, cl::NDRange(f.tiles_x, static_cast<size_t>(f.tiles_y) * options_.tile_height),
-           cl::NDRange(1, options_.tile_height));
+  const size_t ix = static_cast<size_t>(items_x(options_));
+  q.launch(backward_, cl::NDRange(f.tiles_x * ix, static_cast<size_t>(f.tiles_y) * options_.tile_height),
+           cl::NDRange(ix, options_.tile_height));
   if (options_.deterministic) {
     sum_partials_.args(static_cast<cl_uint>(n), f.tiles_touched.get(), f.gauss_offset.get(), f.partials.get(),
                        f.summed.get());

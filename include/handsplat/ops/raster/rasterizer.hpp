@@ -10,16 +10,31 @@
 #include <vector>
 
 #include "handsplat/cl/buffer.hpp"
+#include "handsplat/cl/device.hpp"
 #include "handsplat/ops/sort/radix_sort.hpp"
 #include "handsplat/raster/camera.hpp"
 #include "handsplat/raster/gaussians.hpp"
 
 namespace handsplat::ops {
 
+// How the compositing kernels map pixels to work-items (kernels/raster/raster_defs.clh).
+enum class RasterShape {
+  kAuto,   // HANDSPLAT_RASTER_SHAPE (lanes or pixel) if set, else kPixel on GPUs and on devices whose
+           // preferred float vector width is 1, kLanes otherwise
+  kLanes,  // CPU shape: one work-item per tile row, its pixels in the lanes of a float vector
+  kPixel,  // GPU shape: one work-item per pixel (scalar), tile_width x tile_height work-groups
+};
+const char* shape_name(RasterShape shape);  // "auto", "lanes", "pixel"
+// "auto", "lanes" or "pixel"; throws std::invalid_argument naming `what` and the choices otherwise.
+RasterShape parse_shape(const std::string& text, const std::string& what);
+// kAuto resolved for the device as above; other shapes unchanged.
+RasterShape resolve_shape(RasterShape shape, const ocl::DeviceInfo& device);
+
 struct RasterOptions {
   raster::ColorMode color = raster::ColorMode::features(3);
-  int tile_width = 16;   // pixels per tile row, held as vector lanes: 4, 8 or 16
-  int tile_height = 16;  // rows per tile = work-items per work-group
+  RasterShape shape = RasterShape::kAuto;
+  int tile_width = 16;   // pixels per tile row: 4, 8 or 16
+  int tile_height = 16;  // rows per tile
   int batch = 64;        // Gaussians staged in local memory at a time
   // true: per-(Gaussian, tile) partials summed in a fixed order, gradients bit-identical run to
   // run. false: partials added with compare-and-swap atomics, no partials buffer (less memory);
@@ -79,8 +94,8 @@ class Rasterizer {
  public:
   Rasterizer(ocl::Context& ctx, const RasterOptions& options = {});
 
-  // The shape in use: the options asked for, fitted to the device (tile_height no larger than its
-  // work-groups, batch within its local memory; see docs/rasterizer.md, "Launch shapes").
+  // The shape in use: the options asked for, fitted to the device (shape resolved, tile no larger
+  // than its work-groups, batch within its local memory; see docs/rasterizer.md, "Launch shapes").
   const RasterOptions& options() const { return options_; }
   // Gaussians per batch of the backward compositing pass (built on first backward(); until then
   // options().batch), which stages more per Gaussian than the forward pass and may need a smaller one.
