@@ -23,5 +23,6 @@ void register_render(CLI::App& app, GlobalOptions& global, Action& action);
 void register_evaluate(CLI::App& app, GlobalOptions& global, Action& action);
 void register_synth(CLI::App& app, GlobalOptions& global, Action& action);
 void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action);
+void register_selftest(CLI::App& app, GlobalOptions& global, Action& action);
 
 }  // namespace handsplat::cli

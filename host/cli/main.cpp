@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   handsplat::cli::register_evaluate(app, global, action);
   handsplat::cli::register_synth(app, global, action);
   handsplat::cli::register_reconstruct(app, global, action);
+  handsplat::cli::register_selftest(app, global, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

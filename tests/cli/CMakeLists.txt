@@ -35,3 +35,14 @@ set_tests_properties(cli.reconstruct_short PROPERTIES PASS_REGULAR_EXPRESSION "P
 # Every check above runs the executable on the chosen OpenCL device.
 set_property(TEST cli.render cli.render_gradients cli.render_bad_camera cli.render_bad_camera_message
              cli.reconstruct_print_config cli.reconstruct_bad_config cli.reconstruct_short APPEND PROPERTY LABELS cli device)
+
+# `handsplat selftest --quick` on the chosen device: exit 0 with every row of the table passing; and
+# a wrong value (one device value perturbed by the hidden --inject-error) gives exit 1, that row
+# marked NO and the failure counted (selftest_check.cmake checks exit code and output together).
+set(selftest_check "${CMAKE_CURRENT_SOURCE_DIR}/selftest_check.cmake")
+add_test(NAME cli.selftest COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:handsplat_cli> -DEXPECT_RC=0
+         "-DEXPECT=raster\\.forward .* yes .*raster\\.backward .* yes .*optim\\.adam .* yes .*all 8 checks passed"
+         -P ${selftest_check})
+add_test(NAME cli.selftest_detects_error COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:handsplat_cli> -DEXPECT_RC=1
+         -DINJECT=raster.backward "-DEXPECT=raster\\.backward .* NO .*FAILED: 1 of 8 checks" -P ${selftest_check})
+set_property(TEST cli.selftest cli.selftest_detects_error APPEND PROPERTY LABELS cli device)
