@@ -7,7 +7,7 @@
 // and depth behaves as a colour with background 0. T_g is recovered as T_{g+1} / (1 − α_g).
 // α = o·exp(power) below the 0.99 cap (no gradient where the cap binds), power as in the forward.
 // Lanes are summed in registers and work-items in local memory in a fixed order (a serial sum over
-// the rows in the CPU shape, a tree over the pixels in the GPU shape); then, per (Gaussian,
+// the rows in the CPU shape; in the GPU shape over each row's pixels, then over the rows); then, per (Gaussian,
 // tile) pair, either (default) one partial is written at the pair's emission index and
 // sum_gaussian_partials adds a Gaussian's partials in order — bit-identical run to run — or, with
 // ATOMIC_ACCUMULATE, it is added straight into the Gaussian's row with one compare-and-swap add
@@ -172,20 +172,22 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       for (int r = 0; r < ITEMS; ++r)
         for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * ITEMS + r) * PARTIALS + q];
 #else
-    // GPU shape: a tree over the ITEMS pixels, every Gaussian of the batch at once (log2(ITEMS)
-    // barriers per batch instead of a 256-term serial sum per Gaussian); item i adds item i + s.
-    int top = 1;  // the largest power of two below ITEMS (a compile-time constant)
-    while (top * 2 < ITEMS) top *= 2;
-    for (int s = top; s > 0; s >>= 1) {
-      if (item < s && item + s < ITEMS)
-        for (uint k = 0; k < nb; ++k)
-          for (int q = 0; q < PARTIALS; ++q)
-            l_part[(k * ITEMS + item) * PARTIALS + q] += l_part[(k * ITEMS + item + s) * PARTIALS + q];
-      barrier(CLK_LOCAL_MEM_FENCE);
-    }
+    // GPU shape: each row's first work-item sums its row's TILE_W pixels, then one work-item per
+    // Gaussian sums the TILE_H row sums: two short serial sums and one extra barrier per batch. (A
+    // tree over the 256 pixels needs 8 barriers per batch, which drivers that run a group's
+    // work-items as coroutines, such as llvmpipe, pay for dearly.)
+    if (get_local_id(0) == 0)
+      for (uint k = 0; k < nb; ++k) {
+        __local float* first = l_part + (k * ITEMS + item) * PARTIALS;
+        for (int x = 1; x < ITEMS_X; ++x)
+          for (int q = 0; q < PARTIALS; ++q) first[q] += first[x * PARTIALS + q];
+      }
+    barrier(CLK_LOCAL_MEM_FENCE);
     for (uint k = (uint)item; k < nb; k += ITEMS) {
       float acc[PARTIALS];
-      for (int q = 0; q < PARTIALS; ++q) acc[q] = l_part[k * ITEMS * PARTIALS + q];
+      for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
+      for (int r = 0; r < TILE_H; ++r)
+        for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * ITEMS + r * ITEMS_X) * PARTIALS + q];
 #endif
 #ifdef ATOMIC_ACCUMULATE
       __global float* dst = partials + (size_t)B.g[k] * PARTIALS;  // [n, PARTIALS], zeroed by the host
