@@ -1,4 +1,4 @@
-// Rasterizer benchmarks on the scenes of the rasterizer issue (tests/support/raster_scenes.hpp):
+// Rasterizer benchmarks on the scenes of the rasterizer issue (handsplat/ref/raster/random_scene.hpp):
 // N = 10k, 100k, 1M Gaussians at 256², 512², 1024². Forward and forward+backward report wall time
 // after the queue finishes; per-stage device time (projection, sort, forward, backward) comes from
 // profiling events. Counters: Gaussians/s, sorted keys/s (tile pairs), α evaluations/s (pixel-
@@ -10,6 +10,7 @@
 
 #include "bench_support.hpp"
 #include "handsplat/ops/raster/rasterizer.hpp"
+#include "handsplat/ops/sort/radix_sort.hpp"
 #include "handsplat/ref/raster/rasterize.hpp"
 #include "support/raster_scenes.hpp"
 
@@ -62,7 +63,8 @@ double stage_ms(const std::vector<ocl::KernelTiming>& t, std::initializer_list<c
   return ms;
 }
 
-void run(benchmark::State& state, bool backward, bool deterministic = false) {
+void run(benchmark::State& state, bool backward, bool deterministic = false,
+         ops::RasterShape shape = ops::RasterShape::kAuto) {
   const size_t n = static_cast<size_t>(state.range(0));
   const int res = static_cast<int>(state.range(1));
   const auto& sc = scene(n, res);
@@ -71,6 +73,7 @@ void run(benchmark::State& state, bool backward, bool deterministic = false) {
   auto q = ctx.make_queue(&profiler);
   ops::RasterOptions options;
   options.deterministic = deterministic;
+  options.shape = shape;
   ops::Rasterizer r(ctx, options);
   ops::DeviceGaussians g;
   g.upload(ctx, q, sc.gaussians);
@@ -115,12 +118,55 @@ void run(benchmark::State& state, bool backward, bool deterministic = false) {
     state.counters["ref_forward_s"] = ref_s;
     state.counters["speedup_vs_ref"] = ref_s * it / std::max(1e-9, wall);
   }
-  label_device(state);
+  state.SetLabel(context().info().name + " (" + ops::shape_name(r.options().shape) + " shape)");
 }
 
 void BM_RasterForward(benchmark::State& s) { run(s, false); }
 void BM_RasterForwardBackward(benchmark::State& s) { run(s, true); }
 void BM_RasterForwardBackwardDeterministic(benchmark::State& s) { run(s, true, true); }
+// Both compositing shapes on the same device, whatever it would choose (range(2): 1 lanes, 2 pixel).
+void BM_RasterShapeForward(benchmark::State& s) {
+  run(s, false, false, s.range(2) == 1 ? ops::RasterShape::kLanes : ops::RasterShape::kPixel);
+}
+void BM_RasterShapeForwardBackward(benchmark::State& s) {
+  run(s, true, false, s.range(2) == 1 ? ops::RasterShape::kLanes : ops::RasterShape::kPixel);
+}
+
+// The tile-list sort alone, with the digit tables in local memory (range(2) = 1) or in global
+// memory (0, the earlier kernels): n keys of `bits` random bits (32: the depth sort of 1M Gaussians;
+// 10: tile keys of a 512² image in 16x16 tiles, 27M of them for 1M Gaussians), device time of the
+// sort's kernels.
+void BM_RadixSort(benchmark::State& state) {
+  const size_t n = static_cast<size_t>(state.range(0));
+  const int bits = static_cast<int>(state.range(1));
+  auto& ctx = context();
+  ocl::Profiler profiler;
+  auto q = ctx.make_queue(&profiler);
+  ops::RadixSort sorter(ctx, state.range(2) == 1);
+  std::vector<cl_uint> keys(n);
+  uint32_t x = 12345;
+  for (auto& k : keys) {
+    x = x * 1664525u + 1013904223u;
+    k = bits == 32 ? x : x >> (32 - bits);
+  }
+  ocl::DeviceBuffer<cl_uint> dk(ctx, n), dv(ctx, n), sk(ctx, n), sv(ctx, n);
+  auto step = [&] {
+    dk.write(q, keys);  // not timed: device time of the sort's kernels only
+    sorter.iota(q, dv, n);
+    sorter.sort(q, dk, dv, sk, sv, n, bits);
+    q.finish();
+  };
+  step();
+  profiler.clear();
+  for (auto _ : state) {
+    step();
+    const auto t = profiler.collect();
+    profiler.clear();
+    state.SetIterationTime(stage_ms(t, {"radix_", "scan_"}) / 1e3);
+  }
+  state.counters["keys_per_s"] = benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
+  state.SetLabel(context().info().name + (state.range(2) == 1 ? " (local digit tables)" : " (global digit tables)"));
+}
 
 void sizes(benchmark::internal::Benchmark* b) {
   if (smoke()) {
@@ -134,6 +180,27 @@ void sizes(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_RasterForward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
 BENCHMARK(BM_RasterForwardBackward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
 BENCHMARK(BM_RasterForwardBackwardDeterministic)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+
+void shape_sizes(benchmark::internal::Benchmark* b) {
+  for (int64_t shape : {1, 2}) {
+    if (smoke()) {
+      b->Args({1000, 64, shape});
+      continue;
+    }
+    b->Args({10'000, 256, shape});
+    b->Args({100'000, 512, shape});
+  }
+}
+BENCHMARK(BM_RasterShapeForward)->Apply(shape_sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterShapeForwardBackward)->Apply(shape_sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+
+void sort_sizes(benchmark::internal::Benchmark* b) {
+  // Global then local for each size, so the two run side by side.
+  for (auto [n, bits] : smoke() ? std::vector<std::pair<int64_t, int64_t>>{{5000, 32}}
+                                : std::vector<std::pair<int64_t, int64_t>>{{1'000'000, 32}, {4'000'000, 10}, {27'000'000, 10}})
+    for (int64_t local : {0, 1}) b->Args({n, bits, local});
+}
+BENCHMARK(BM_RadixSort)->Apply(sort_sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
 
 }  // namespace
 }  // namespace handsplat::bench

@@ -189,7 +189,10 @@ void common_counters(benchmark::State& state, const TrainSetup& s, double second
   state.counters["pixels"] = s.pixels();
   state.counters["peak_rss_MiB"] = peak_rss_mib();
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * s.pixels()));  // pixels trained per second
-  state.SetLabel(context().info().name + (s.shared.lpips ? "" : ", vgg off (no LPIPS weights)"));
+  // The rasterizer's compositing shape as the stages resolve it (device rule or HANDSPLAT_RASTER_SHAPE).
+  const auto shape = ops::resolve_shape(ops::RasterShape::kAuto, context().info());
+  state.SetLabel(context().info().name + ", " + ops::shape_name(shape) + " shape" +
+                 (s.shared.lpips ? "" : ", vgg off (no LPIPS weights)"));
 }
 
 // Stage 1 of one agent alone: run_single_stage from the initialisation, resume = false.

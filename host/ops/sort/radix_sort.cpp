@@ -9,12 +9,18 @@
 
 namespace handsplat::ops {
 
-RadixSort::RadixSort(ocl::Context& ctx)
+namespace {
+std::string sort_options(bool local_digit_tables) {
+  return local_digit_tables ? fmt::format("-DDIGIT_TABLE_LOCAL -DMAX_RADIX={}", 1 << RadixSort::kMaxDigitBits) : "";
+}
+}  // namespace
+
+RadixSort::RadixSort(ocl::Context& ctx, bool local_digit_tables)
     : ctx_(ctx),
       scan_(ctx),
-      histogram_(ctx.program("sort/radix_sort.cl"), "radix_histogram"),
-      scatter_(ctx.program("sort/radix_sort.cl"), "radix_scatter"),
-      iota_(ctx.program("sort/radix_sort.cl"), "iota"),
+      histogram_(ctx.program("sort/radix_sort.cl", sort_options(local_digit_tables)), "radix_histogram"),
+      scatter_(ctx.program("sort/radix_sort.cl", sort_options(local_digit_tables)), "radix_scatter"),
+      iota_(ctx.program("sort/radix_sort.cl", sort_options(local_digit_tables)), "iota"),
       hist_(ctx, (size_t{1} << kMaxDigitBits) * ExclusiveScan::kChunks),
       total_(ctx, 1) {}
 

@@ -12,7 +12,10 @@ class RadixSort {
  public:
   static constexpr int kMaxDigitBits = 11;
 
-  explicit RadixSort(ocl::Context& ctx);
+  // local_digit_tables: each chunk counts and scatters through a digit table in local memory (8 KiB
+  // at 11-bit digits), the default; false: straight in the global table, element by element (the
+  // earlier kernels, kept so bench_raster can measure the two in one run).
+  explicit RadixSort(ocl::Context& ctx, bool local_digit_tables = true);
   // Sorts keys[0, n) ascending with their values, stably; results end in keys/vals. The scratch
   // buffers must hold n elements. Enqueued, not waited for.
   void sort(ocl::Queue& q, ocl::DeviceBuffer<cl_uint>& keys, ocl::DeviceBuffer<cl_uint>& vals,
