@@ -28,5 +28,7 @@ void register_batch(CLI::App& app, GlobalOptions& global, Action& action);
 void register_report(CLI::App& app, GlobalOptions& global, Action& action);
 // The browser viewer: cmd_view.cpp.
 void register_view(CLI::App& app, GlobalOptions& global, Action& action);
+// Is this device right: cmd_selftest.cpp.
+void register_selftest(CLI::App& app, GlobalOptions& global, Action& action);
 
 }  // namespace handsplat::cli

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   handsplat::cli::register_batch(app, global, action);
   handsplat::cli::register_report(app, global, action);
   handsplat::cli::register_view(app, global, action);
+  handsplat::cli::register_selftest(app, global, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
