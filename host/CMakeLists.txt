@@ -1,5 +1,6 @@
 # One static library per layer, each depending only on those below it (see ../shared STYLE):
-#   cl (runtime) < ref (plain C++ references) < io < models < ops (kernel wrappers) < eval < train < batch, view < cli.
+#   cl (runtime) < ref (plain C++ references) < io < models < ops (kernel wrappers) < eval < train < batch, view < cli;
+#   selftest sits on ops and ref alone.
 # An area folder joins the build by holding a CMakeLists.txt that defines handsplat_<area> and calls
 # handsplat_register_library(); `handsplat` aggregates them all.
 function(handsplat_register_library target)
