@@ -66,6 +66,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.frame_optimizer", c.single.frame_optimizer);
   v("single.lr_frame_shared", c.single.lr_frame_shared);
   v("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
+  v("single.frame_shared_from", c.single.frame_shared_from);
   v("single.background", c.single.background);
   v("single.loss_normalization", c.single.loss_normalization);
   v("single.lbs_target_every", c.single.lbs_target_every);
@@ -257,6 +258,15 @@ TrainConfig fast_profile() {
   // random background and per-area normalisation made the mask terms see coverage (hands 11/13 ->
   // 20/19 dB), and the alpha silhouette term added 2-3 dB more.
   c.single.lr_frame = 1e-4;
+  // A sequence-wide correction on top (train/frame_optimizer.hpp): at 1e-4 a frame's own row moves
+  // ~1 mrad in its ~12 visits, far too little for a regressor's bias, while the shared offset steps
+  // every iteration. Measured (docs/training.md, "A sequence-wide correction"): stage 1 alone lowered
+  // MPJPE by 25-35 % and CD_h by 41-74 % on three noisy sequences (the dense rate alone: 1.5-3 % and
+  // 5-24 %). It waits 50 iterations for the appearance: from the start its first steps followed a
+  // grey render and moved exact poses 1.5 mm (from 50: 0.82 mm; from 150 it corrected only 15-23 %).
+  c.single.lr_frame_shared = 3e-3;
+  c.single.lr_frame_shared_final = 1e-4;
+  c.single.frame_shared_from = 50;
   c.single.background = "random";
   c.single.loss_normalization = "mask";
   c.single.weights.silhouette = 1.0;
@@ -400,6 +410,7 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("single.lr_frame_final", c.single.lr_frame_final);
   non_negative("single.lr_frame_shared", c.single.lr_frame_shared);
   non_negative("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
+  non_negative("single.frame_shared_from", c.single.frame_shared_from);
   non_negative("joint.lr_transl_final", c.joint.lr_transl_final);
   if (c.single.frame_optimizer != "dense" && c.single.frame_optimizer != "lazy")
     bad.push_back(fmt::format("'single.frame_optimizer' is \"{}\", expected \"dense\" or \"lazy\"", c.single.frame_optimizer));

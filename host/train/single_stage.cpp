@@ -168,7 +168,7 @@ class SingleJob {
         lazy_row_adam_step(model_.track.values, g_track, model_.track.width, track_adam_, row_steps_, lr);
       else
         ref::adam_step(model_.track.values, g_track, track_adam_, lr);
-      if (shared_schedule_)
+      if (shared_schedule_ && it >= cfg_.single.frame_shared_from)
         shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_, (*shared_schedule_)(it));
     }
     return report;

@@ -119,6 +119,8 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
             std::string::npos);
   EXPECT_NE(error_of({{"single", {{"lr_frame_shared_final", "x"}}}}).find("'single.lr_frame_shared_final'"),
             std::string::npos);
+  EXPECT_NE(error_of({{"single", {{"frame_shared_from", -5}}}}).find("'single.frame_shared_from' is -5, expected >= 0"),
+            std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
   EXPECT_NE(error_of({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
   EXPECT_NE(error_of({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"), std::string::npos);

@@ -75,6 +75,9 @@ struct SingleStageConfig {
   // lr_frame_shared_final when that is > 0. 0 = off (the paper and the released code have none).
   double lr_frame_shared = 0.0;
   double lr_frame_shared_final = 0.0;
+  // Iteration from which the shared correction steps (its Adam's first steps are ~lr whatever the
+  // gradient, so it waits for the appearance to be learned; the frames' own rows need not).
+  int frame_shared_from = 0;
   // Iteration from which the per-frame parameters move: before it only the Gaussians and the network
   // learn, so a pose is not pulled by an appearance that has not been learned yet. 0 = from the start.
   int frame_params_from = 0;
