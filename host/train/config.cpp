@@ -260,11 +260,12 @@ TrainConfig fast_profile() {
   c.single.lr_frame = 1e-4;
   // A sequence-wide correction on top (train/frame_optimizer.hpp): at 1e-4 a frame's own row moves
   // ~1 mrad in its ~12 visits, far too little for a regressor's bias, while the shared offset steps
-  // every iteration. Measured (docs/training.md, "A sequence-wide correction"): stage 1 alone lowered
-  // MPJPE by 25-35 % and CD_h by 41-74 % on three noisy sequences (the dense rate alone: 1.5-3 % and
-  // 5-24 %). It waits 50 iterations for the appearance: from the start its first steps followed a
-  // grey render and moved exact poses 1.5 mm (from 50: 0.82 mm; from 150 it corrected only 15-23 %).
-  c.single.lr_frame_shared = 3e-3;
+  // every iteration. Measured (docs/training.md, "A sequence-wide correction"): it waits 50 iterations
+  // for the appearance (from the start its first steps followed a grey render and moved exact poses
+  // 1.5 mm). At 1e-3 the bundled sample's MPJPE falls 17 % in stage 1 (the dense rows alone: 1.5 %)
+  // and the lit exact box keeps 1.30 mm after both stages; 3e-3 corrects 25-35 % on every noisy
+  // sequence but moves the lit exact box 1.81 mm and train.fit_exact's short run past 1 mm.
+  c.single.lr_frame_shared = 1e-3;
   c.single.lr_frame_shared_final = 1e-4;
   c.single.frame_shared_from = 50;
   c.single.background = "random";

@@ -29,10 +29,6 @@ TEST(FitExact, FlatShadedExactParametersStayExact) {
   c.agents.hand_gaussians = 1024;
   c.agents.object_gaussians = 1024;
   c.single.iterations = 150;
-  // The profile's wait before the shared correction steps, scaled to this length, so the shortened
-  // stage sees the same share of it as the profile's own.
-  const auto fast = train::profile_config("fast");
-  c.single.frame_shared_from = fast.single.frame_shared_from * c.single.iterations / fast.single.iterations;
   c.joint.iterations = 0;
   c.deterministic = true;
   train::ReconstructOptions o;
