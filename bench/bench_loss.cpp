@@ -5,6 +5,7 @@
 #include <random>
 
 #include "bench_support.hpp"
+#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/cl/buffer.hpp"
 #include "handsplat/ops/loss/gaussian_reg.hpp"
 #include "handsplat/ops/loss/lbs_loss.hpp"
@@ -15,13 +16,7 @@
 namespace handsplat::bench {
 namespace {
 
-std::vector<float> uniform(size_t n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
-}
+using ref::uniform;
 
 int64_t side(const benchmark::State& state) { return smoke() ? 24 : state.range(0); }
 

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "checks.hpp"
+#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
@@ -17,21 +18,9 @@
 namespace handsplat::selftest {
 namespace {
 
-std::vector<float> uniform(size_t n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
-}
+using ref::uniform;
 
-std::vector<float> random_mask(size_t n, unsigned seed, double p) {
-  std::mt19937 rng(seed);
-  std::bernoulli_distribution b(p);
-  std::vector<float> m(n);
-  for (auto& v : m) v = b(rng) ? 1.f : 0.f;
-  return m;
-}
+using ref::random_mask;
 
 void ssim_case(CheckContext& c, int C, int H, int W, unsigned seed) {
   const size_t P = static_cast<size_t>(H) * W;

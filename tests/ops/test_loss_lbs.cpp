@@ -8,6 +8,7 @@
 #include <numeric>
 #include <random>
 
+#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/ref/loss/losses.hpp"
 #include "support/cl_fixture.hpp"
@@ -15,13 +16,7 @@
 namespace handsplat::test {
 namespace {
 
-std::vector<float> uniform(size_t n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
-}
+using ref::uniform;
 
 class LossLbs : public ClTest {};
 

@@ -6,6 +6,7 @@
 #include <random>
 #include <tuple>
 
+#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
 #include "handsplat/ref/loss/losses.hpp"
@@ -19,20 +20,8 @@ constexpr double kValueRtol = ref::tol::kMaskValue.rtol;
 constexpr double kValueAtol = ref::tol::kMaskValue.atol;
 constexpr double kGradAtol = ref::tol::kMaskGradAtol;
 
-std::vector<float> uniform(size_t n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
-}
-std::vector<float> random_mask(size_t n, unsigned seed, double p) {
-  std::mt19937 rng(seed);
-  std::bernoulli_distribution b(p);
-  std::vector<float> m(n);
-  for (auto& v : m) v = b(rng) ? 1.f : 0.f;
-  return m;
-}
+using ref::uniform;
+using ref::random_mask;
 std::vector<double> to_d(const std::vector<float>& v) { return {v.begin(), v.end()}; }
 
 class LossMask : public ClTest {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ref/loss/losses.hpp"
@@ -20,13 +21,7 @@ constexpr double kValueAtol = ref::tol::kSsimValueAtol;
 constexpr double kGradRtol = ref::tol::kSsimGrad.rtol;
 constexpr double kGradAtolRel = ref::tol::kSsimGrad.atol_rel;
 
-std::vector<float> uniform(size_t n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
-}
+using ref::uniform;
 
 std::vector<double> to_d(const std::vector<float>& v) { return {v.begin(), v.end()}; }
 
@@ -53,13 +48,7 @@ class LossSsim : public ClTest {
   }
 };
 
-std::vector<float> random_mask(size_t n, unsigned seed, double p) {
-  std::mt19937 rng(seed);
-  std::bernoulli_distribution b(p);
-  std::vector<float> m(n);
-  for (auto& v : m) v = b(rng) ? 1.f : 0.f;
-  return m;
-}
+using ref::random_mask;
 
 TEST_F(LossSsim, OddSizesRandomMask) {
   compare(3, 9, 13, random_mask(9 * 13, 1, 0.5), 0.2f, 10);
