@@ -82,6 +82,8 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.contact_reach", c.joint.contact_reach);
   v("joint.penetration_weight", c.joint.penetration_weight);
   v("joint.penetration_grid", c.joint.penetration_grid);
+  v("joint.depth_order_weight", c.joint.depth_order_weight);
+  v("joint.depth_order_margin", c.joint.depth_order_margin);
   v("joint.background", c.joint.background);
   v("joint.loss_normalization", c.joint.loss_normalization);
   visit_weights(v, "joint.weights.", c.joint.weights, false);
@@ -396,6 +398,8 @@ void validate(const TrainConfig& c, const std::string& source) {
   }
   non_negative("joint.contact_weight", c.joint.contact_weight);
   non_negative("joint.penetration_weight", c.joint.penetration_weight);
+  non_negative("joint.depth_order_weight", c.joint.depth_order_weight);
+  non_negative("joint.depth_order_margin", c.joint.depth_order_margin);
   if (c.joint.penetration_grid < 8 || c.joint.penetration_grid > 512)
     bad.push_back(fmt::format("'joint.penetration_grid' is {}, expected 8..512", c.joint.penetration_grid));
   for (auto [stage, background, norm] :

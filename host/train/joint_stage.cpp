@@ -2,12 +2,14 @@
 // skinning weights sum to 1), so dL/dΓ_t is the sum of the rasterizer's centre gradients over that
 // hand's Gaussians: no decoder backward is needed unless Φ moves too. The penetration term (hands'
 // centres inside the object's initial mesh, ops/loss/penetration_loss.hpp) adds its dL/dμ to the same
-// sums. Partners: joint_stage.hpp.
+// sums, and so does the depth-order term (a hand's visible surface in front of the object where the
+// masks show it over the object, ops/loss/depth_order_loss.hpp). Partners: joint_stage.hpp.
 #include "handsplat/train/joint_stage.hpp"
 
 #include <fmt/format.h>
 
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <optional>
 
@@ -20,6 +22,7 @@
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/depth_order.hpp"
 #include "handsplat/train/image_terms.hpp"
 #include "handsplat/train/op_options.hpp"
 #include "handsplat/train/scene.hpp"
@@ -79,6 +82,8 @@ class JointJob {
     }
     if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
     if (object_ >= 0 && (cfg_.joint.penetration_weight > 0 || surface_contact()) && !hands_.empty()) build_sdf();
+    const auto& obj = shared.sequence->initial.object;
+    depth_order_ = object_ >= 0 && !hands_.empty() && cfg_.joint.depth_order_weight > 0 && obj && obj->mesh.num_faces() > 0;
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
@@ -106,7 +111,7 @@ class JointJob {
     const int H = seq.intrinsics.height, W = seq.intrinsics.width, T = seq.num_frames();
     for (auto& v : vectors_) v.grad.assign(static_cast<size_t>(T) * 3, 0.0);
     ImageTermValues image_sum;
-    double penetration = 0, surface = 0;
+    double penetration = 0, surface = 0, depth_order = 0;
     const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
     std::vector<int> batch;
     for (int slot = 0; slot < B; ++slot) {
@@ -133,6 +138,12 @@ class JointJob {
       // dL_penetration/dμ of each hand's rows (empty when the term is off).
       std::vector<std::vector<double>> v_pen(agents_.size());
       if (sdf_) penetration += sdf_terms_frame(t, posed_means, v_pen, surface);
+      // dL_depth_order/dΓ of each hand (zero when the term is off).
+      std::vector<Eigen::Vector3d> v_order(agents_.size(), Eigen::Vector3d::Zero());
+      if (depth_order_) depth_order += depth_order_frame(t, v_order);
+      for (auto& v : vectors_)
+        if (v.column == kGamma)
+          for (int c = 0; c < 3; ++c) v.grad[static_cast<size_t>(t) * 3 + c] += v_order[index_of(v.hand)][c];
       v_color_.resize(ctx_, static_cast<size_t>(3) * H * W);
       v_color_.fill(q_, 0.f);
       if (images_.has_silhouette()) {
@@ -177,6 +188,8 @@ class JointJob {
     // Unweighted: the mean over the batch's frames of Σ relu(−d)² (m²), weight λ; each frame's gradient
     // goes into its own Γ, as the image terms' do.
     if (sdf_ && cfg_.joint.penetration_weight > 0) report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
+    // Weighted (λ included), mean over the batch's frames.
+    if (depth_order_) report.add("depth_order", depth_order / B, 1.0);
     report.check_finite();
     for (auto& v : vectors_)
       for (size_t i = 0; i < v.grad.size(); ++i)
@@ -239,6 +252,40 @@ class JointJob {
   }
 
   bool surface_contact() const { return cfg_.joint.contact == "surface"; }
+
+  // The depth of the object's initial mesh (the one its Gaussians started on) as it is posed in frame t.
+  // The object does not move in this stage, so the maps are kept while they fit kMaxDepthCacheBytes,
+  // and redrawn (milliseconds) past it.
+  static constexpr size_t kMaxDepthCacheBytes = size_t(256) << 20;
+  const std::vector<float>& object_depth(int t) {
+    auto it = object_depth_.find(t);
+    if (it != object_depth_.end()) return it->second;
+    const auto& seq = *shared_.sequence;
+    auto depth = posed_mesh_depth(seq.intrinsics.camera(), seq.initial.object->mesh, agents_[object_]->transforms(t));
+    if ((object_depth_.size() + 1) * depth.size() * sizeof(float) > kMaxDepthCacheBytes) object_depth_.clear();
+    return object_depth_.emplace(t, std::move(depth)).first->second;
+  }
+
+  // The weighted depth-order term of every hand in frame t at the hands' current parameters; adds its
+  // dL/dΓ to `gamma` (one 3-vector per agent).
+  double depth_order_frame(int t, std::vector<Eigen::Vector3d>& gamma) {
+    const auto& seq = *shared_.sequence;
+    const auto& depth = object_depth(t);
+    double sum = 0;
+    for (size_t h : hands_) {
+      const cv::Mat& mask = seq.frames[t].masks[static_cast<size_t>(agents_[h]->spec().which)];
+      if (mask.empty()) continue;
+      const AgentModel& hand = *agents_[h];
+      const auto p = models::HandParams::from_vector(
+          Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t)));
+      const auto r = hand_depth_order(seq.intrinsics.camera(), hand.spec().hand->forward(p).vertices,
+                                      hand.spec().hand->data().faces, mask, depth,
+                                      {cfg_.joint.depth_order_weight, cfg_.joint.depth_order_margin, 1});
+      sum += r.loss.value;
+      gamma[h] += r.v_transl;
+    }
+    return sum;
+  }
 
   // The terms on the object's signed distance in frame t: returns the λ-free Σ relu(−d)² of every hand's
   // posed centres; adds the weighted surface contact (joint.contact "surface") to `surface`; v_pen[i]
@@ -379,6 +426,8 @@ class JointJob {
   raster::Gaussians posed_;            // the cached pose of the frame being rendered, shifted
   std::vector<float> posed_download_;  // the posed centres read back when there is no cache
   std::optional<ops::SdfGrid> sdf_;    // the object's signed distance, when the penetration term is on
+  bool depth_order_ = false;           // the depth-order term is on and there is an object mesh
+  std::map<int, std::vector<float>> object_depth_;  // frame -> [H, W] object mesh depth, +inf where none
   std::vector<std::vector<Eigen::Vector3d>> cache_gamma_;
   DeviceTargets targets_;
   ops::RasterFrame frame_;

@@ -80,6 +80,8 @@ TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
   refused({{"single", {{"weights", {{"smooth_pose", "a"}}}}}}, "single.weights.smooth_pose");
   refused({{"joint", {{"penetration_weight", -2.0}}}}, "joint.penetration_weight");
   refused({{"joint", {{"penetration_grid", 4}}}}, "joint.penetration_grid");
+  refused({{"joint", {{"depth_order_weight", -1.0}}}}, "joint.depth_order_weight");
+  refused({{"joint", {{"depth_order_margin", "1cm"}}}}, "joint.depth_order_margin");
   refused({{"single", {{"frame_optimizer", "sgd"}}}}, "single.frame_optimizer");
   refused({{"joint", {{"background", "grey"}}}}, "joint.background");
   refused({{"joint", {{"loss_normalization", "area"}}}}, "joint.loss_normalization");

@@ -116,6 +116,12 @@ struct JointStageConfig {
   // frames. Keeps eq. 8 from pulling correct hands into the object. 0 = off.
   double penetration_weight = 0.0;
   int penetration_grid = 64;  // cells of the signed-distance grid along the object's longest side
+  // Depth order: where a frame's mask shows a hand over the object's surface, the hand mesh's visible
+  // surface must lie depth_order_margin in front of the object's mesh; λ times the mean over those
+  // pixels of the squared shortfall, mean over the batch's frames (ops/loss/depth_order_loss.hpp). A
+  // hand behind the object is hidden, so the image terms cannot bring it back. 0 = off.
+  double depth_order_weight = 0.0;
+  double depth_order_margin = 0.0;  // m
   // How the render of every agent is compared with the frame inside the union of their masks, as
   // single.background and single.loss_normalization do for one agent (train/image_terms.hpp).
   std::string background = "black";

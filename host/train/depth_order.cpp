@@ -1,0 +1,67 @@
+// posed_mesh_depth, hand_depth_order (include/handsplat/train/depth_order.hpp).
+#include "handsplat/train/depth_order.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+#include "handsplat/models/synth/mesh_raster.hpp"
+
+namespace handsplat::train {
+
+std::vector<float> posed_mesh_depth(const raster::Camera& camera, const io::TriMesh& mesh, std::span<const double> A) {
+  if (A.size() != 12)
+    throw std::invalid_argument(fmt::format("posed_mesh_depth: A has {} values, expected 12", A.size()));
+  models::synth::RasterMesh m;
+  m.vertices.resize(mesh.vertices.rows(), 3);
+  for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
+    for (int r = 0; r < 3; ++r)
+      m.vertices(v, r) = A[4 * r + 3] + A[4 * r] * mesh.vertices(v, 0) + A[4 * r + 1] * mesh.vertices(v, 1) +
+                         A[4 * r + 2] * mesh.vertices(v, 2);
+  m.faces = mesh.faces;
+  return models::synth::render_meshes(camera, {m}).depth;
+}
+
+HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces,
+                                const cv::Mat& mask, std::span<const float> object_depth,
+                                const ops::DepthOrderOptions& options) {
+  if (mask.type() != CV_8UC1 || mask.cols != camera.width || mask.rows != camera.height || !mask.isContinuous())
+    throw std::invalid_argument(
+        fmt::format("hand_depth_order: mask is {}x{} of type {}, expected a continuous {}x{} "
+                    "CV_8UC1",
+                    mask.cols, mask.rows, mask.type(), camera.width, camera.height));
+  cv::Mat interior;
+  cv::erode(mask, interior, cv::Mat::ones(3, 3, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  models::synth::RasterMesh m;
+  m.vertices = vertices;
+  m.faces = faces;
+  const auto surface = models::synth::render_meshes(camera, {m}).depth;
+  const Eigen::Matrix3d Rt = camera.rotation().transpose();
+  const Eigen::Vector3d tc = camera.translation();
+  ops::DepthOrderInput in;
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) {
+      const size_t p = static_cast<size_t>(y) * camera.width + x;
+      const double z = surface[p];
+      // Pixels the loss would skip anyway are not turned into points.
+      if (!interior.at<uint8_t>(y, x) || !std::isfinite(z) || p >= object_depth.size() ||
+          !std::isfinite(object_depth[p]))
+        continue;
+      // The surface point seen at the pixel's centre, which projects back into that pixel.
+      const Eigen::Vector3d cam(z * (x + 0.5 - camera.cx) / camera.fx, z * (y + 0.5 - camera.cy) / camera.fy, z);
+      const Eigen::Vector3d world = Rt * (cam - tc);
+      for (int c = 0; c < 3; ++c) in.points.push_back(static_cast<float>(world[c]));
+    }
+  in.mask = std::span<const uint8_t>(interior.ptr<uint8_t>(), interior.total());
+  in.object_depth = object_depth;
+  HandDepthOrder r;
+  ops::DepthOrderOptions o = options;
+  o.cell = 1;  // one point per pixel already
+  r.loss = ops::depth_order_loss(camera, in, o);
+  for (size_t k = 0; k < r.loss.points.size(); ++k) r.v_transl[static_cast<int>(k % 3)] += r.loss.points[k];
+  return r;
+}
+
+}  // namespace handsplat::train

@@ -1,0 +1,273 @@
+// The depth-order term (host/ops/loss/depth_order_loss.cpp) against a brute-force reference written
+// here cell by cell (every point tested against every cell), its gradient against central finite
+// differences of a rigid shift of the hand (what Γ does) in a camera that is not the world's, the
+// nearest candidate of a cell alone counting, exactly zero for a hand in front, empty inputs, and
+// bad input refused by name.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "handsplat/ops/loss/depth_order_loss.hpp"
+
+namespace handsplat::ops {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+raster::Camera test_camera(bool rotated) {
+  raster::Camera c;
+  c.width = 37;  // not a multiple of any cell size used here
+  c.height = 29;
+  c.fx = 40, c.fy = 42, c.cx = 18.3, c.cy = 14.1;
+  if (rotated) {
+    c.world_to_camera.topLeftCorner<3, 3>() =
+        Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, -1, 0.4).normalized()).matrix();
+    c.world_to_camera.topRightCorner<3, 1>() = Eigen::Vector3d(0.05, -0.02, 0.1);
+  }
+  return c;
+}
+
+// Points at camera-space position `cam` for the camera, in its world frame.
+void add_point(const raster::Camera& c, const Eigen::Vector3d& cam, std::vector<float>& pts) {
+  const Eigen::Vector3d w = c.rotation().transpose() * (cam - c.translation());
+  for (int k = 0; k < 3; ++k) pts.push_back(static_cast<float>(w[k]));
+}
+
+struct Scene {
+  raster::Camera camera;
+  std::vector<uint8_t> mask;
+  std::vector<float> depth;
+  DepthOrderInput input() const { return {points, mask, depth}; }
+  std::vector<float> points;
+};
+
+// A hand-like cloud around z = 0.5 partly behind a tilted object plane, a random blob mask, and the
+// object covering a rectangle of the image.
+Scene random_scene(unsigned seed, bool rotated) {
+  Scene s;
+  s.camera = test_camera(rotated);
+  const int W = s.camera.width, H = s.camera.height;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  s.mask.assign(static_cast<size_t>(W) * H, 0);
+  s.depth.assign(static_cast<size_t>(W) * H, kInf);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double dx = (x - 17.0) / 12, dy = (y - 15.0) / 10;
+      s.mask[y * W + x] = dx * dx + dy * dy + 0.3 * u(rng) < 1.0;
+      if (x >= 6 && x < 33 && y >= 3 && y < 26) s.depth[y * W + x] = static_cast<float>(0.5 + 0.002 * x - 0.001 * y);
+    }
+  for (int i = 0; i < 600; ++i) add_point(s.camera, {0.2 * u(rng), 0.15 * u(rng), 0.5 + 0.04 * u(rng)}, s.points);
+  add_point(s.camera, {0.0, 0.0, -0.3}, s.points);  // behind the camera
+  add_point(s.camera, {3.0, 0.0, 0.5}, s.points);   // off the image
+  return s;
+}
+
+// The definition, cell by cell.
+double reference_value(const raster::Camera& c, const DepthOrderInput& in, const DepthOrderOptions& o) {
+  const int W = c.width, H = c.height;
+  double sum = 0;
+  int cells = 0;
+  for (int cy = 0; cy * o.cell < H; ++cy)
+    for (int cx = 0; cx * o.cell < W; ++cx) {
+      double best = std::numeric_limits<double>::infinity(), gap = 0;  // nearest depth, its shortfall
+      for (size_t i = 0; i * 3 < in.points.size(); ++i) {
+        const Eigen::Vector3d x =
+            c.rotation() * Eigen::Vector3d(in.points[i * 3], in.points[i * 3 + 1], in.points[i * 3 + 2]) +
+            c.translation();
+        if (x.z() <= c.near) continue;
+        const double u = c.fx * x.x() / x.z() + c.cx, v = c.fy * x.y() / x.z() + c.cy;
+        if (u < 0 || v < 0 || u >= W || v >= H) continue;
+        const int px = static_cast<int>(std::floor(u)), py = static_cast<int>(std::floor(v));
+        if (px / o.cell != cx || py / o.cell != cy) continue;
+        const size_t p = static_cast<size_t>(py) * W + px;
+        if (!in.mask[p] || !std::isfinite(in.object_depth[p])) continue;
+        if (x.z() < best) best = x.z(), gap = x.z() - in.object_depth[p] + o.margin;
+      }
+      if (!std::isfinite(best)) continue;
+      ++cells;
+      if (gap > 0) sum += gap * gap;
+    }
+  return cells ? o.weight * sum / cells : 0.0;
+}
+
+TEST(LossDepthOrder, MatchesBruteForceReference) {
+  for (const bool rotated : {false, true})
+    for (const int cell : {1, 2, 5})
+      for (const double margin : {0.0, 0.004}) {
+        const Scene s = random_scene(11 + cell, rotated);
+        const DepthOrderOptions o{3.0, margin, cell};
+        const auto r = depth_order_loss(s.camera, s.input(), o);
+        const double ref = reference_value(s.camera, s.input(), o);
+        ASSERT_GT(r.behind, 0) << "the scene must put part of the hand behind the object";
+        ASSERT_LT(r.behind, r.cells) << "and part in front";
+        // Both sum the same doubles from the same float inputs, in another order.
+        EXPECT_NEAR(r.value, ref, 1e-12 * ref) << "cell " << cell << " margin " << margin << " rotated " << rotated;
+      }
+}
+
+// One point per cell, each at its pixel's centre, so that a shift of 1e-5 m (about 0.001 px) moves no
+// point into another pixel: the value is then the smooth function the gradient describes.
+Scene grid_scene(bool rotated) {
+  Scene s;
+  s.camera = test_camera(rotated);
+  const int W = s.camera.width, H = s.camera.height;
+  s.mask.assign(static_cast<size_t>(W) * H, 1);
+  s.depth.assign(static_cast<size_t>(W) * H, 0.5f);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> dz(-0.03, 0.03);
+  for (int py = 1; py < H; py += 2)
+    for (int px = 1; px < W; px += 2) {
+      const double z = 0.5 + dz(rng);
+      add_point(s.camera, {(px + 0.5 - s.camera.cx) * z / s.camera.fx, (py + 0.5 - s.camera.cy) * z / s.camera.fy, z},
+                s.points);
+    }
+  return s;
+}
+
+TEST(LossDepthOrder, RigidShiftGradientMatchesFiniteDifferences) {
+  for (const bool rotated : {false, true}) {
+    const Scene s = grid_scene(rotated);
+    const DepthOrderOptions o{2.0, 0.001, 2};
+    const auto r = depth_order_loss(s.camera, s.input(), o);
+    ASSERT_GT(r.behind, 10);
+    const double h = 1e-5;
+    for (int k = 0; k < 3; ++k) {
+      double analytic = 0;
+      for (size_t i = 0; i * 3 < r.points.size(); ++i) analytic += r.points[i * 3 + k];
+      Scene plus = s, minus = s;
+      for (size_t i = 0; i * 3 < s.points.size(); ++i) {
+        plus.points[i * 3 + k] += static_cast<float>(h);
+        minus.points[i * 3 + k] -= static_cast<float>(h);
+      }
+      const double fd =
+          (depth_order_loss(s.camera, plus.input(), o).value - depth_order_loss(s.camera, minus.input(), o).value) /
+          (2 * h);
+      // The points are floats: the shift carries a rounding of up to 3e-8 m of 1e-5 (0.3 %).
+      EXPECT_NEAR(analytic, fd, 5e-3 * std::abs(analytic) + 1e-9) << "axis " << k << " rotated " << rotated;
+    }
+  }
+}
+
+TEST(LossDepthOrder, OnlyTheNearestCandidateOfACellCounts) {
+  Scene s;
+  s.camera = test_camera(false);
+  const size_t pixels = static_cast<size_t>(s.camera.width) * s.camera.height;
+  s.mask.assign(pixels, 1);
+  s.depth.assign(pixels, 0.5f);
+  const auto at = [&](double z) {
+    add_point(s.camera, {(10.5 - s.camera.cx) * z / s.camera.fx, (7.5 - s.camera.cy) * z / s.camera.fy, z}, s.points);
+  };
+  at(0.52);  // the hand's surface seen at this pixel: 2 cm deeper than the object
+  at(0.55);  // its far side, further behind: stands behind the first and feels nothing
+  auto r = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 1});
+  EXPECT_EQ(r.cells, 1);
+  EXPECT_NEAR(r.value, 0.02 * 0.02, 1e-8);
+  EXPECT_EQ(r.points[0], 0.0);  // along the optical axis alone
+  EXPECT_EQ(r.points[1], 0.0);
+  EXPECT_NEAR(r.points[2], 2 * 0.02, 1e-6);
+  EXPECT_EQ(r.points[5], 0.0);
+  // With a point in front of the object in the same pixel, the surface seen is in front: nothing to do.
+  at(0.45);
+  r = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 1});
+  EXPECT_EQ(r.value, 0.0);
+  for (double g : r.points) EXPECT_EQ(g, 0.0);
+}
+
+TEST(LossDepthOrder, HandInFrontIsExactlyZeroAndTheMarginCounts) {
+  Scene s = grid_scene(true);
+  for (size_t i = 0; i * 3 < s.points.size(); ++i) {
+    // Pull every point to z = 0.49 along its ray (the same pixels), 1 cm in front of the object.
+    Eigen::Vector3d x =
+        s.camera.rotation() * Eigen::Vector3d(s.points[i * 3], s.points[i * 3 + 1], s.points[i * 3 + 2]) +
+        s.camera.translation();
+    x *= 0.49 / x.z();
+    const Eigen::Vector3d w = s.camera.rotation().transpose() * (x - s.camera.translation());
+    for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(w[k]);
+  }
+  auto r = depth_order_loss(s.camera, s.input(), {5.0, 0.0, 2});
+  EXPECT_GT(r.cells, 100);
+  EXPECT_EQ(r.behind, 0);
+  EXPECT_EQ(r.value, 0.0);
+  for (double g : r.points) EXPECT_EQ(g, 0.0);
+  // A 2 cm margin asks for more than the 1 cm there is: every cell is short by 1 cm.
+  r = depth_order_loss(s.camera, s.input(), {5.0, 0.02, 2});
+  EXPECT_EQ(r.behind, r.cells);
+  EXPECT_NEAR(r.value, 5.0 * 0.01 * 0.01, 1e-8);
+  EXPECT_NEAR(r.max_behind, 0.01, 1e-6);
+}
+
+TEST(LossDepthOrder, EmptyInputsGiveZero) {
+  Scene s = random_scene(1, false);
+  Scene none = s;
+  none.points.clear();
+  auto r = depth_order_loss(s.camera, none.input(), {});
+  EXPECT_EQ(r.value, 0.0);
+  EXPECT_EQ(r.cells, 0);
+  EXPECT_TRUE(r.points.empty());
+  Scene hidden = s;  // the frame shows none of the hand
+  std::fill(hidden.mask.begin(), hidden.mask.end(), 0);
+  r = depth_order_loss(s.camera, hidden.input(), {});
+  EXPECT_EQ(r.cells, 0);
+  EXPECT_EQ(r.value, 0.0);
+  Scene no_object = s;  // no object surface anywhere
+  std::fill(no_object.depth.begin(), no_object.depth.end(), kInf);
+  r = depth_order_loss(s.camera, no_object.input(), {});
+  EXPECT_EQ(r.cells, 0);
+  for (double g : r.points) EXPECT_EQ(g, 0.0);
+  // A 1x1 image with one point.
+  Scene one;
+  one.camera = test_camera(false);
+  one.camera.width = one.camera.height = 1;
+  one.camera.cx = one.camera.cy = 0.5;
+  one.mask = {1};
+  one.depth = {0.4f};
+  add_point(one.camera, {0, 0, 0.5}, one.points);
+  r = depth_order_loss(one.camera, one.input(), {1.0, 0.0, 4});
+  EXPECT_EQ(r.cells, 1);
+  EXPECT_NEAR(r.value, 0.01, 1e-7);
+}
+
+void expect_refused(const raster::Camera& c, const DepthOrderInput& in, const DepthOrderOptions& o,
+                    const std::string& field) {
+  try {
+    depth_order_loss(c, in, o);
+    ADD_FAILURE() << "accepted bad " << field;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+  }
+}
+
+TEST(LossDepthOrder, BadInputIsRefusedByName) {
+  const Scene s = random_scene(2, false);
+  Scene nan_point = s;
+  nan_point.points[7] = std::nanf("");
+  expect_refused(s.camera, nan_point.input(), {}, "points[2]");
+  Scene ragged = s;
+  ragged.points.pop_back();
+  expect_refused(s.camera, ragged.input(), {}, "points has");
+  Scene short_mask = s;
+  short_mask.mask.pop_back();
+  expect_refused(s.camera, short_mask.input(), {}, "mask has");
+  Scene grey_mask = s;
+  grey_mask.mask[5] = 255;
+  expect_refused(s.camera, grey_mask.input(), {}, "mask[5]");
+  Scene nan_depth = s;
+  nan_depth.depth[9] = std::nanf("");
+  expect_refused(s.camera, nan_depth.input(), {}, "object_depth[9]");
+  Scene short_depth = s;
+  short_depth.depth.resize(3);
+  expect_refused(s.camera, short_depth.input(), {}, "object_depth has");
+  expect_refused(s.camera, s.input(), {-1.0, 0.0, 2}, "weight");
+  expect_refused(s.camera, s.input(), {1.0, std::nan(""), 2}, "margin");
+  expect_refused(s.camera, s.input(), {1.0, 0.0, 0}, "cell");
+  raster::Camera flat = s.camera;
+  flat.fx = 0;
+  expect_refused(flat, s.input(), {}, "camera");
+}
+
+}  // namespace
+}  // namespace handsplat::ops

@@ -1,0 +1,132 @@
+// The joint stage's depth-order term end to end (host/train/joint_stage.cpp, train/depth_order.hpp):
+// a short synthetic box sequence whose initial hands are exact but for Γ, moved 3 cm further from the
+// camera along its axis. Where that puts a hand's visible surface behind the box, the
+// box hides it in the render. Stage 1 keeps the parameters (no frame-parameter learning); the joint
+// stage runs with the depth order alone (no contact, no image terms: with this test's few Gaussians
+// and iterations the image terms move even exact hands by centimetres), so what moves Γ is the term.
+// It must bring every such hand forward until its surface is in front of the box again, leave the
+// hands it has no say on (the 3 cm put no surface of theirs behind the box) where they are, and leave
+// exact hands exactly where they are.
+#include <gtest/gtest.h>
+
+#include "handsplat/io/sequence.hpp"
+#include "handsplat/io/tensor_archive.hpp"
+#include "handsplat/models/hand_model.hpp"
+#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/train/config.hpp"
+#include "handsplat/train/depth_order.hpp"
+#include "handsplat/train/reconstruct.hpp"
+#include "support/synthetic.hpp"
+#include "support/temp_dir.hpp"
+
+namespace handsplat::test {
+namespace {
+
+constexpr int kP = models::kNumParams;
+constexpr double kShift = 0.03;  // m, along the optical axis
+
+struct Pair {
+  io::Agent side;
+  int frame;
+};
+
+Eigen::Vector3d transl_of(const std::vector<double>& track, int t) {
+  return Eigen::Map<const Eigen::Vector3d>(track.data() + t * kP + models::kGammaOffset);
+}
+
+// The term's unweighted value for one hand in one frame with the hand's parameters from `track`.
+double order_violation(const io::Sequence& seq, io::Agent side, int t, const std::vector<double>& track) {
+  const auto& obj = *seq.initial.object;
+  std::vector<double> A(12);
+  const Eigen::Matrix3d R = ref::rodrigues_d(obj.rotation[t]);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) A[4 * r + c] = obj.scale * R(r, c);
+    A[4 * r + 3] = obj.translation[t][r];
+  }
+  const auto camera = seq.intrinsics.camera();
+  const auto depth = train::posed_mesh_depth(camera, obj.mesh, A);
+  const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(track.data() + t * kP));
+  const auto& hand = procedural_hand(side);
+  return train::hand_depth_order(camera, hand.forward(p).vertices, hand.data().faces,
+                                 seq.frames[t].masks[static_cast<size_t>(side)], depth, {1.0, 0.0, 1})
+      .loss.value;
+}
+
+std::vector<double> track_of(const io::HandTrack& h) {
+  std::vector<double> v;
+  for (int t = 0; t < h.num_frames(); ++t) {
+    models::HandParams p;
+    p.global_orient = h.global_orient[t];
+    p.pose = h.hand_pose[t];
+    p.shape = h.betas[t];
+    p.transl = h.transl[t];
+    const auto x = p.to_vector();
+    v.insert(v.end(), x.data(), x.data() + kP);
+  }
+  return v;
+}
+
+TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
+  TempDir dir("joint_depth_order");
+  write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
+  io::Sequence seq = io::load_sequence(dir.path() / "exact");
+  const io::Sequence exact = seq;
+  for (auto* h : {&*seq.initial.right, &*seq.initial.left})
+    for (auto& g : h->transl) g.z() += kShift;
+  io::write_sequence(dir.path() / "behind", seq);
+
+  auto c = tiny_train_config(512);
+  c.single.iterations = 30;
+  c.single.learn_frame_params = false;
+  c.joint.iterations = 60;
+  c.joint.batch_frames = 2;
+  c.joint.contact_weight = 0.0;
+  c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background =
+      c.joint.weights.silhouette = 0.0;
+  c.joint.depth_order_weight = 100.0;
+  auto joint = [&](const std::string& sequence) {
+    train::ReconstructOptions o;
+    o.sequence_dir = dir.path() / sequence;
+    o.models_dir = source_dir() / "data" / "models";
+    o.out_dir = dir.path() / (sequence + "_out");
+    o.config = c;
+    o.quiet = true;
+    o.write_outputs = false;
+    o.evaluate = false;
+    train::reconstruct(o);
+    return io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin");
+  };
+  const auto moved = joint("behind"), kept = joint("exact");
+  int hidden = 0;
+  for (const auto side : {io::Agent::kRight, io::Agent::kLeft}) {
+    const std::string name = side == io::Agent::kRight ? "right" : "left";
+    const auto& truth = side == io::Agent::kRight ? *exact.initial.right : *exact.initial.left;
+    const auto exact_track = track_of(truth),
+               shifted = track_of(side == io::Agent::kRight ? *seq.initial.right : *seq.initial.left);
+    const auto after = moved.doubles(name + "/track"), after_exact = kept.doubles(name + "/track");
+    for (int t = 0; t < seq.num_frames(); ++t) {
+      // Exact hands: their visible surface is in front wherever the mask shows it, so nothing moves.
+      EXPECT_EQ(transl_of(after_exact, t), transl_of(exact_track, t)) << name << " frame " << t;
+      const double before = order_violation(seq, side, t, shifted);
+      const double error0 = (transl_of(shifted, t) - truth.transl[t]).norm();
+      const double error1 = (transl_of(after, t) - truth.transl[t]).norm();
+      std::printf("%s frame %d: violation %.3g -> %.3g m², |Γ − Γ_true| %.1f -> %.1f mm\n", name.c_str(), t, before,
+                  order_violation(seq, side, t, after), error0 * 1e3, error1 * 1e3);
+      if (before == 0) {
+        EXPECT_EQ(transl_of(after, t), transl_of(shifted, t)) << name << " frame " << t << ": nothing to correct";
+        continue;
+      }
+      ++hidden;
+      // About 20 steps per frame (60 iterations of 2 of 6 frames) at 1e-3: measured 0 to 1.5 % of the
+      // start left (a residual gap under 1 mm), against an untouched 100 %.
+      EXPECT_LT(order_violation(seq, side, t, after), 0.05 * before) << name << " frame " << t;
+      // Measured 11 to 16 mm nearer: it stops where the surface is just in front of the box, short of
+      // the truth (the rest is the image terms' work).
+      EXPECT_LT(error1, error0 - 5e-3) << name << " frame " << t << ": it must come forward, towards the truth";
+    }
+  }
+  EXPECT_GE(hidden, 4) << "the shift must hide hands behind the box in several frames for the test to mean anything";
+}
+
+}  // namespace
+}  // namespace handsplat::test
