@@ -9,6 +9,7 @@ function(handsplat_register_library target)
   set_property(GLOBAL APPEND PROPERTY HANDSPLAT_LIBRARIES ${target})
 endfunction()
 
+add_subdirectory(plugins)  # modules loaded at run time, not libraries to link
 foreach(area IN ITEMS cl ref io models ops eval train selftest batch view)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})

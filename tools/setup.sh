@@ -9,6 +9,7 @@ packages=(
   opencl-headers opencl-clhpp-headers ocl-icd-opencl-dev pocl-opencl-icd clinfo clpeak oclgrind mesa-opencl-icd
   libeigen3-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-videoio-dev
+  libpng-dev # PNG written through libpng, so the program need not map imgcodecs (docs/startup.md)
   libopenexr-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev libnanoflann-dev

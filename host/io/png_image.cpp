@@ -1,16 +1,19 @@
-// 8-bit PNG writer for float images (clamp, round, RGB->BGR for OpenCV), encoded in memory and written
-// atomically through io::write_file_atomically.
+// PNG encoding through libpng (settings as OpenCV 4's PngEncoder, so the bytes are the same) and the 8-bit writer
+// for float images (clamp, round), written atomically through io::write_file_atomically.
 // Partners: include/handsplat/io/png_image.hpp, tests/io/test_exr_image.cpp.
 #include "handsplat/io/png_image.hpp"
 
 #include <fmt/format.h>
+#include <png.h>
+#include <zlib.h>
 
+#include <bit>
 #include <cmath>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
+#include <csetjmp>
+#include <cstdio>
 #include <stdexcept>
+#include <string>
 #include <string_view>
-#include <vector>
 
 #include "handsplat/io/atomic_file.hpp"
 #include "handsplat/io/camera_json.hpp"  // kMaxImageSide
@@ -30,7 +33,81 @@ unsigned char to_byte(float v) {
   return static_cast<unsigned char>(std::lround(v * 255.0f));
 }
 
+struct PngSink {
+  std::vector<unsigned char>* bytes;
+  char message[256];
+};
+
+void append(png_structp png, png_bytep data, png_size_t n) {
+  auto* sink = static_cast<PngSink*>(png_get_io_ptr(png));
+  sink->bytes->insert(sink->bytes->end(), data, data + n);
+}
+
+void flush(png_structp) {}
+
+// libpng reports errors by longjmp; the message is kept for the exception thrown once control is back in C++.
+[[noreturn]] void on_error(png_structp png, png_const_charp message) {
+  auto* sink = static_cast<PngSink*>(png_get_error_ptr(png));
+  std::snprintf(sink->message, sizeof sink->message, "%s", message);
+  png_longjmp(png, 1);
+}
+
+void on_warning(png_structp, png_const_charp) {}
+
+// Kept free of objects with destructors: libpng's longjmp may leave it from any call below.
+bool encode_rows(PngSink* sink, int width, int height, int channels, int bits, png_bytepp rows, bool bgr) {
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, sink, on_error, on_warning);
+  if (png == nullptr) {
+    std::snprintf(sink->message, sizeof sink->message, "png_create_write_struct failed");
+    return false;
+  }
+  png_infop info = png_create_info_struct(png);
+  if (info == nullptr) {
+    png_destroy_write_struct(&png, nullptr);
+    std::snprintf(sink->message, sizeof sink->message, "png_create_info_struct failed");
+    return false;
+  }
+  if (setjmp(png_jmpbuf(png)) != 0) {
+    png_destroy_write_struct(&png, &info);
+    return false;
+  }
+  png_set_write_fn(png, sink, append, flush);
+  // OpenCV's defaults "tuned for speed"; changing any of them changes every PNG byte the program writes.
+  png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
+  png_set_compression_level(png, Z_BEST_SPEED);
+  png_set_compression_strategy(png, Z_RLE);
+  const int colour = channels == 1 ? PNG_COLOR_TYPE_GRAY : channels == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGBA;
+  png_set_IHDR(png, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), bits, colour,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  if (bgr) png_set_bgr(png);
+  if (bits == 16 && std::endian::native == std::endian::little) png_set_swap(png);
+  png_write_image(png, rows);
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  return true;
+}
+
 }  // namespace
+
+std::vector<unsigned char> encode_png(int width, int height, int channels, int bits, const void* data,
+                                      std::size_t stride, bool bgr) {
+  if (width < 1 || height < 1 || (channels != 1 && channels != 3 && channels != 4) || (bits != 8 && bits != 16) ||
+      data == nullptr || stride < static_cast<std::size_t>(width) * channels * (bits / 8)) {
+    throw std::invalid_argument(fmt::format(
+        "encode_png: {}x{}, {} channels of {} bits, row stride {}: expected a non-empty image of 1, 3 or 4 channels of "
+        "8 or 16 bits with rows at least width*channels*bytes apart{}",
+        width, height, channels, bits, stride, data == nullptr ? " (the data pointer is null)" : ""));
+  }
+  std::vector<png_bytep> rows(static_cast<std::size_t>(height));
+  auto* base = static_cast<png_bytep>(const_cast<void*>(data));  // libpng's row type is non-const; it only reads
+  for (int y = 0; y < height; ++y) rows[static_cast<std::size_t>(y)] = base + static_cast<std::size_t>(y) * stride;
+  std::vector<unsigned char> bytes;
+  PngSink sink{&bytes, {}};
+  if (!encode_rows(&sink, width, height, channels, bits, rows.data(), bgr))
+    throw std::runtime_error(fmt::format("PNG encoding failed: {}", sink.message));
+  return bytes;
+}
 
 void write_png(const fs::path& path, int width, int height, int channels, const float* data) {
   if (width < 1 || width > kMaxImageSide || height < 1 || height > kMaxImageSide) {
@@ -41,26 +118,15 @@ void write_png(const fs::path& path, int width, int height, int channels, const 
     throw error(path, fmt::format("{} channels, expected 1, 3 or 4", channels));
   }
   if (data == nullptr) throw error(path, "no pixel data (null pointer)");
-  cv::Mat img(height, width, CV_8UC(channels));
-  // OpenCV stores BGR(A); ours is RGB(A), so channels 0 and 2 swap.
-  const int order[4] = {channels >= 3 ? 2 : 0, 1, 0, 3};
-  for (int y = 0; y < height; ++y) {
-    unsigned char* row = img.ptr<unsigned char>(y);
-    for (int x = 0; x < width; ++x) {
-      const float* px = data + (static_cast<size_t>(y) * width + x) * channels;
-      for (int c = 0; c < channels; ++c) row[x * channels + c] = to_byte(px[order[c]]);
-    }
-  }
-  // Encoded in memory with an explicit ".png" codec, so the output name needs no particular extension.
+  const std::size_t n = static_cast<std::size_t>(width) * height * channels;
+  std::vector<unsigned char> pixels(n);
+  for (std::size_t i = 0; i < n; ++i) pixels[i] = to_byte(data[i]);
   std::vector<unsigned char> bytes;
-  bool ok = false;
-  std::string why = "cv::imencode returned false";
   try {
-    ok = cv::imencode(".png", img, bytes);
-  } catch (const cv::Exception& e) {
-    why = e.what();
+    bytes = encode_png(width, height, channels, 8, pixels.data(), static_cast<std::size_t>(width) * channels, false);
+  } catch (const std::exception& e) {
+    throw error(path, fmt::format("PNG write failed: {}", e.what()));
   }
-  if (!ok) throw error(path, fmt::format("PNG write failed: {}", why));
   write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 

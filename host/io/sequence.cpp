@@ -8,13 +8,13 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <regex>
 #include <set>
 #include <stdexcept>
 
 #include "handsplat/io/npy.hpp"
+#include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/sequence.hpp"
 
 namespace handsplat::io {
@@ -558,7 +558,7 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
     fr.source_index = t;
     fr.image_file = files[static_cast<size_t>(t)].image;
     if (options.load_images && !fr.image_file.empty() && fs::is_regular_file(fr.image_file)) {
-      cv::Mat bgr = cv::imread(fr.image_file.string(), cv::IMREAD_COLOR);
+      cv::Mat bgr = io::imread(fr.image_file.string(), cv::IMREAD_COLOR);
       if (bgr.empty()) {
         p.add(fr.image_file, "", "cannot be decoded as an image, expected a PNG or JPG frame");
       } else if (sized && (bgr.cols != K.width || bgr.rows != K.height)) {
@@ -571,7 +571,7 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
     }
     auto load_mask = [&](const fs::path& file, cv::Mat& out) -> bool {
       if (file.empty() || !fs::is_regular_file(file)) return false;
-      const cv::Mat raw = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+      const cv::Mat raw = io::imread(file.string(), cv::IMREAD_UNCHANGED);
       if (raw.empty()) {
         p.add(file, "", "cannot be decoded as an image, expected a PNG mask");
         return false;

@@ -6,12 +6,12 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string_view>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/npy.hpp"
 #include "handsplat/io/sequence.hpp"
 
@@ -169,7 +169,7 @@ void write_sequence(const fs::path& dir, const Sequence& seq, const SequenceWrit
     cv::Mat bgr;
     cv::cvtColor(fr.image, bgr, cv::COLOR_RGB2BGR);
     std::vector<uchar> buf;
-    if (!cv::imencode(opt.png_frames ? ".png" : ".jpg", bgr, buf, opt.png_frames ? std::vector<int>{} : params))
+    if (!io::imencode(opt.png_frames ? ".png" : ".jpg", bgr, buf, opt.png_frames ? std::vector<int>{} : params))
       throw std::runtime_error(fmt::format("write_sequence: cannot encode {}", image_rel));
     write_bytes_atomically(dir / image_rel, buf.data(), buf.size());
     jf["image"] = image_rel;
@@ -180,7 +180,7 @@ void write_sequence(const fs::path& dir, const Sequence& seq, const SequenceWrit
                                              agent_name(a), K.width, K.height));
       const std::string mask_rel = fmt::format("masks/{}/{:06d}.png", agent_name(a), t);
       cv::Mat m255 = (m != 0);
-      if (!cv::imencode(".png", m255, buf)) throw std::runtime_error(fmt::format("write_sequence: cannot encode {}", mask_rel));
+      if (!io::imencode(".png", m255, buf)) throw std::runtime_error(fmt::format("write_sequence: cannot encode {}", mask_rel));
       write_bytes_atomically(dir / mask_rel, buf.data(), buf.size());
       jf["masks"][agent_name(a)] = mask_rel;
     }

@@ -1,18 +1,19 @@
 // Video writer: validate the frames, then try each encoder the container allows on a staged temporary file
-// until one produces a non-empty file. Partners: include/handsplat/io/video.hpp, tests/io/test_video.cpp.
+// until one produces a non-empty file. The encoding itself runs in the video plugin (host/plugins/video_writer.cpp),
+// loaded on the first video. Partners: include/handsplat/io/video.hpp, tests/io/test_video.cpp.
 #include "handsplat/io/video.hpp"
 
 #include <fmt/format.h>
 
 #include <cctype>
 #include <cmath>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
+#include <opencv2/videoio.hpp>  // the cv::VideoCaptureAPIs constants only; the library is the plugin's
 #include <span>
 #include <stdexcept>
 #include <system_error>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "handsplat/io/plugins.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -73,22 +74,11 @@ void check_frames(const fs::path& path, const std::vector<cv::Mat>& frames, doub
 // Returns an empty string on success, otherwise why this encoder failed. VideoWriter reports most failures
 // only through isOpened() and a silent write, so a non-empty file is the success test.
 std::string try_encoder(const fs::path& tmp, const Encoder& encoder, const std::vector<cv::Mat>& frames, double fps) {
-  try {
-    const int fourcc =
-        cv::VideoWriter::fourcc(encoder.fourcc[0], encoder.fourcc[1], encoder.fourcc[2], encoder.fourcc[3]);
-    cv::VideoWriter writer;
-    if (!writer.open(tmp.string(), encoder.api, fourcc, fps, frames.front().size(), true)) {
-      return "no backend could open it";
-    }
-    cv::Mat bgr;
-    for (const cv::Mat& frame : frames) {
-      cv::cvtColor(frame, bgr, cv::COLOR_RGB2BGR);  // VideoWriter expects OpenCV's BGR order
-      writer.write(bgr);
-    }
-    writer.release();  // finalises the container index; the file is incomplete before this
-  } catch (const cv::Exception& e) {
-    return e.err;
-  }
+  // cv::VideoWriter::fourcc's packing, without linking videoio for it.
+  const int fourcc = (encoder.fourcc[0] & 255) | ((encoder.fourcc[1] & 255) << 8) | ((encoder.fourcc[2] & 255) << 16) |
+                     ((encoder.fourcc[3] & 255) << 24);
+  const std::string failure = plugin::video_writer().write(tmp.string(), encoder.api, fourcc, fps, frames);
+  if (!failure.empty()) return failure;
   std::error_code ec;
   const auto bytes = fs::file_size(tmp, ec);
   if (ec || bytes == 0) return "it wrote an empty file";
@@ -116,6 +106,11 @@ bool write_video(const fs::path& path, const std::vector<cv::Mat>& frames_rgb, d
 
   try {
     write_atomically(path, [&](const fs::path& tmp) {
+      try {
+        plugin::video_writer();
+      } catch (const std::runtime_error& e) {
+        throw NoEncoder(fmt::format("{}: no video encoder ({})", path.string(), e.what()));
+      }
       std::string failures;
       for (const Encoder& encoder : encoders) {
         const std::string failure = try_encoder(tmp, encoder, frames_rgb, fps);

@@ -11,12 +11,12 @@
 #include <fstream>
 #include <map>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string_view>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "handsplat/io/image_codec.hpp"
 
 namespace handsplat::train {
 namespace {
@@ -373,7 +373,7 @@ CurveLog CurveLog::read_csv(const fs::path& path) {
 void CurveLog::write_plot_png(const fs::path& path) const {
   const cv::Mat img = draw_plot(rows());
   std::vector<unsigned char> png;
-  if (!cv::imencode(".png", img, png)) {
+  if (!io::imencode(".png", img, png)) {
     throw std::runtime_error(fmt::format("{}: PNG encoding of the curve plot failed", path.string()));
   }
   io::write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));

@@ -7,12 +7,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string_view>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "handsplat/io/image_codec.hpp"
 
 namespace handsplat::train {
 
@@ -134,7 +134,7 @@ void write_png_rgb8(const fs::path& path, const cv::Mat& rgb) {
   else
     bgr = rgb;
   std::vector<uchar> bytes;
-  if (!cv::imencode(".png", bgr, bytes))
+  if (!io::imencode(".png", bgr, bytes))
     throw std::runtime_error(fmt::format("{}: PNG encoding failed", path.string()));
   fs::create_directories(path.parent_path());
   io::write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));

@@ -9,9 +9,9 @@
 
 #include <algorithm>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/tensor_archive.hpp"
 #include "handsplat/ops/raster/rasterizer.hpp"
 #include "handsplat/train/op_options.hpp"
@@ -60,7 +60,7 @@ std::string encode_png(const cv::Mat& rgb_or_grey, const std::string& what) {
   else
     bgr = rgb_or_grey;
   std::vector<uchar> bytes;
-  if (!cv::imencode(".png", bgr, bytes)) throw std::runtime_error(fmt::format("{}: PNG encoding failed", what));
+  if (!io::imencode(".png", bgr, bytes)) throw std::runtime_error(fmt::format("{}: PNG encoding failed", what));
   return {bytes.begin(), bytes.end()};
 }
 

@@ -1,6 +1,7 @@
 // Tests for the image files (host/io/exr_image.cpp and host/io/png_image.cpp): EXR round trips with the
 // renderer's five channels at a non-square size, half/offset files written with Imf directly, the RGB
-// weights reader and its errors, and the PNG writer's clamping, rounding and channel order.
+// weights reader and its errors, the PNG writer's clamping, rounding and channel order, and its bytes against
+// cv::imencode's (the program encodes with libpng itself so it need not map OpenCV's imgcodecs; docs/startup.md).
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
@@ -22,6 +23,7 @@
 #include <vector>
 
 #include "handsplat/io/exr_image.hpp"
+#include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/png_image.hpp"
 
 namespace handsplat::io {
@@ -237,6 +239,56 @@ TEST_F(ImageFileTest, PngClampsRoundsAndWritesRgbOrder) {
   const cv::Vec4b bgra = c4.at<cv::Vec4b>(0, 0);
   EXPECT_EQ(bgra, cv::Vec4b(0, 128, 255, 51));
   EXPECT_EQ(entries(), 3u) << "a temporary file was left behind";
+}
+
+// Every PNG the program wrote before came from cv::imencode; the libpng encoder must give the same bytes, so outputs
+// and their checksums stay as they were. Sizes cover a single pixel, odd widths, and smooth as well as noisy content
+// (zlib's RLE and the Sub filter treat them differently); 16-bit covers the byte swap.
+TEST_F(ImageFileTest, PngBytesEqualOpenCvs) {
+  std::mt19937 rng(14);
+  const int sizes[][2] = {{1, 1}, {3, 2}, {17, 5}, {320, 240}, {257, 31}};
+  for (const auto& [w, h] : sizes) {
+    for (int type : {CV_8UC1, CV_8UC3, CV_8UC4, CV_16UC1, CV_16UC3, CV_16UC4}) {
+      for (bool smooth : {false, true}) {
+        cv::Mat img(h, w, type);
+        if (smooth) {
+          for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w * img.channels(); ++x) {
+              const int v = (x / 7 + y / 3) % 256;
+              if (img.depth() == CV_8U)
+                img.ptr<unsigned char>(y)[x] = static_cast<unsigned char>(v);
+              else
+                img.ptr<unsigned short>(y)[x] = static_cast<unsigned short>(v * 257);
+            }
+        } else {
+          cv::randu(img, 0, img.depth() == CV_8U ? 256 : 65536);
+        }
+        std::vector<unsigned char> want, got;
+        ASSERT_TRUE(cv::imencode(".png", img, want));
+        ASSERT_TRUE(imencode(".png", img, got));
+        EXPECT_TRUE(got == want) << w << "x" << h << " type " << type << (smooth ? " smooth" : " noise") << ": "
+                                 << got.size() << " bytes, cv::imencode wrote " << want.size();
+      }
+    }
+  }
+  // write_png (float RGB in, no BGR round trip) against what it wrote through OpenCV before.
+  std::vector<float> rgb(64 * 48 * 3);
+  std::uniform_real_distribution<float> u(-0.1f, 1.1f);
+  for (float& v : rgb) v = u(rng);
+  write_png(dir_ / "f.png", 64, 48, 3, rgb.data());
+  cv::Mat bgr(48, 64, CV_8UC3);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const float v = rgb[(y * 64 + x) * 3 + c];
+        bgr.at<cv::Vec3b>(y, x)[2 - c] =
+            static_cast<unsigned char>(!(v > 0.0f) ? 0 : v >= 1.0f ? 255 : std::lround(v * 255.0f));
+      }
+  std::vector<unsigned char> want;
+  ASSERT_TRUE(cv::imencode(".png", bgr, want));
+  std::ifstream in(dir_ / "f.png", std::ios::binary);
+  const std::vector<unsigned char> got((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(got == want) << "write_png: " << got.size() << " bytes, cv::imencode of the same pixels " << want.size();
 }
 
 TEST_F(ImageFileTest, PngErrors) {
