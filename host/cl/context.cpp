@@ -42,7 +42,9 @@ ProgramStats Context::stats() const {
 }
 
 cl::Program Context::build(const std::string& name, const std::string& source, const std::string& options) {
-  const std::string full_options = "-cl-std=CL1.2 " + options;
+  // Oclgrind 21.10 crashes on vector shuffles; kernels/common/lane_sum.clh keeps a shuffle-free form for it.
+  const std::string full_options =
+      "-cl-std=CL1.2 " + options + (device_.info.platform_name == "Oclgrind" ? " -DHANDSPLAT_LANE_SUM_PRIVATE" : "");
   const std::string memo_key = name + '\x1f' + options;
   // Holding the lock while compiling keeps two threads from compiling the same program twice;
   // programs are built at start-up, so the serialisation costs nothing in steady state.
