@@ -93,10 +93,14 @@ RasterShape resolve_shape(RasterShape shape, const ocl::DeviceInfo& device) {
     if (s != RasterShape::kAuto) return s;
   }
   // Scalar code on one work-item per pixel is what GPUs (and drivers that vectorise across
-  // work-items, which report a preferred width of 1, like rusticl's llvmpipe) run best; PoCL packs
-  // the CPU shape's float16 rows into its SIMD registers instead.
+  // work-items, which report a preferred width of 1) run best; PoCL packs the CPU shape's float16
+  // rows into its SIMD registers instead. Rusticl's llvmpipe reports 1 but runs the lanes shape
+  // faster in both passes (4x forward+backward on the sample scene): the pixel shape's per-batch
+  // sums over work-items in local memory are serial code it runs for the whole group
+  // (docs/rasterizer.md).
   const bool gpu = device.type.find("GPU") != std::string::npos;
-  return gpu || device.preferred_float_vector_width == 1 ? RasterShape::kPixel : RasterShape::kLanes;
+  const bool llvmpipe = device.name.find("llvmpipe") != std::string::npos;
+  return gpu || (device.preferred_float_vector_width == 1 && !llvmpipe) ? RasterShape::kPixel : RasterShape::kLanes;
 }
 
 void validate_camera(const raster::Camera& c) {
