@@ -84,6 +84,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.penetration_grid", c.joint.penetration_grid);
   v("joint.depth_order_weight", c.joint.depth_order_weight);
   v("joint.depth_order_margin", c.joint.depth_order_margin);
+  v("joint.depth_order_keep", c.joint.depth_order_keep);
   v("joint.background", c.joint.background);
   v("joint.loss_normalization", c.joint.loss_normalization);
   visit_weights(v, "joint.weights.", c.joint.weights, false);
@@ -400,6 +401,8 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("joint.penetration_weight", c.joint.penetration_weight);
   non_negative("joint.depth_order_weight", c.joint.depth_order_weight);
   non_negative("joint.depth_order_margin", c.joint.depth_order_margin);
+  if (!(c.joint.depth_order_keep > 0 && c.joint.depth_order_keep <= 1))
+    bad.push_back(fmt::format("'joint.depth_order_keep' is {}, expected in (0, 1]", c.joint.depth_order_keep));
   if (c.joint.penetration_grid < 8 || c.joint.penetration_grid > 512)
     bad.push_back(fmt::format("'joint.penetration_grid' is {}, expected 8..512", c.joint.penetration_grid));
   for (auto [stage, background, norm] :

@@ -9,8 +9,8 @@
 #include <fmt/format.h>
 
 #include <chrono>
-#include <map>
 #include <cmath>
+#include <map>
 #include <optional>
 
 #include "handsplat/io/tensor_archive.hpp"
@@ -62,15 +62,22 @@ Eigen::Vector3d track_vec(const AgentModel& a, int t, int column) {
 class JointJob {
  public:
   JointJob(ocl::Context& ctx, ocl::Queue& q, const std::vector<AgentModel*>& agents, const RunShared& shared)
-      : ctx_(ctx), q_(q), agents_(agents), shared_(shared), cfg_(*shared.config), scene_(ctx, raster_options(*shared.config)),
+      : ctx_(ctx),
+        q_(q),
+        agents_(agents),
+        shared_(shared),
+        cfg_(*shared.config),
+        scene_(ctx, raster_options(*shared.config)),
         images_(ctx, q, joint_comparison(*shared.config), shared.lpips),
-        transl_schedule_(cfg_.joint.lr_transl, cfg_.joint.lr_transl_final > 0 ? cfg_.joint.lr_transl_final : cfg_.joint.lr_transl,
+        transl_schedule_(cfg_.joint.lr_transl,
+                         cfg_.joint.lr_transl_final > 0 ? cfg_.joint.lr_transl_final : cfg_.joint.lr_transl,
                          std::max(cfg_.joint.iterations, 1)) {
     for (size_t i = 0; i < agents.size(); ++i) {
       if (agents[i]->is_hand()) {
         hands_.push_back(i);
         vectors_.push_back({agents[i], kGamma, agents[i]->name() + "/transl", {}, {}});
-        if (cfg_.joint.learn_global_orient) vectors_.push_back({agents[i], kPhi, agents[i]->name() + "/global_orient", {}, {}});
+        if (cfg_.joint.learn_global_orient)
+          vectors_.push_back({agents[i], kPhi, agents[i]->name() + "/global_orient", {}, {}});
       } else {
         object_ = static_cast<int>(i);
       }
@@ -83,7 +90,8 @@ class JointJob {
     if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
     if (object_ >= 0 && (cfg_.joint.penetration_weight > 0 || surface_contact()) && !hands_.empty()) build_sdf();
     const auto& obj = shared.sequence->initial.object;
-    depth_order_ = object_ >= 0 && !hands_.empty() && cfg_.joint.depth_order_weight > 0 && obj && obj->mesh.num_faces() > 0;
+    depth_order_ =
+        object_ >= 0 && !hands_.empty() && cfg_.joint.depth_order_weight > 0 && obj && obj->mesh.num_faces() > 0;
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
@@ -128,8 +136,8 @@ class JointJob {
         posed_means = posed_.means.data();
         scene_.render(q_, seq.intrinsics.camera(), frame_, background);
       } else {
-        scene_.forward(q_, agents_, t, seq.intrinsics.camera(), frame_, cfg_.joint.learn_global_orient ? &jacs : nullptr,
-                       background);
+        scene_.forward(q_, agents_, t, seq.intrinsics.camera(), frame_,
+                       cfg_.joint.learn_global_orient ? &jacs : nullptr, background);
         if (sdf_) {
           posed_download_ = scene_.combined().means.read(q_);
           posed_means = posed_download_.data();
@@ -187,20 +195,22 @@ class JointJob {
       report.add("contact", surface_contact() ? surface : contact(batch), 1.0);
     // Unweighted: the mean over the batch's frames of Σ relu(−d)² (m²), weight λ; each frame's gradient
     // goes into its own Γ, as the image terms' do.
-    if (sdf_ && cfg_.joint.penetration_weight > 0) report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
+    if (sdf_ && cfg_.joint.penetration_weight > 0)
+      report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
     // Weighted (λ included), mean over the batch's frames.
     if (depth_order_) report.add("depth_order", depth_order / B, 1.0);
     report.check_finite();
     for (auto& v : vectors_)
       for (size_t i = 0; i < v.grad.size(); ++i)
         if (!std::isfinite(v.grad[i]))
-          throw std::runtime_error(fmt::format("joint: gradient of {} (frame {}) is not finite at iteration {}", v.name,
-                                               i / 3, it));
+          throw std::runtime_error(
+              fmt::format("joint: gradient of {} (frame {}) is not finite at iteration {}", v.name, i / 3, it));
     for (auto& v : vectors_) {
       std::vector<double> values = v.values();
-      ref::adam_step(values, v.grad, v.adam, v.column != kGamma                 ? cfg_.joint.lr_global_orient
-                                  : cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it)
-                                                                   : cfg_.joint.lr_transl);
+      ref::adam_step(values, v.grad, v.adam,
+                     v.column != kGamma               ? cfg_.joint.lr_global_orient
+                     : cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it)
+                                                      : cfg_.joint.lr_transl);
       v.set(values);
     }
     return report;
@@ -220,7 +230,8 @@ class JointJob {
       scene_.pose(q_, agents_, static_cast<int>(t));
       cache_.push_back(scene_.combined().download(q_));
       std::vector<Eigen::Vector3d> ref;
-      for (auto* a : agents_) ref.push_back(a->is_hand() ? track_vec(*a, static_cast<int>(t), kGamma) : Eigen::Vector3d::Zero());
+      for (auto* a : agents_)
+        ref.push_back(a->is_hand() ? track_vec(*a, static_cast<int>(t), kGamma) : Eigen::Vector3d::Zero());
       cache_gamma_.push_back(ref);
     }
   }
@@ -278,9 +289,9 @@ class JointJob {
       const AgentModel& hand = *agents_[h];
       const auto p = models::HandParams::from_vector(
           Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t)));
-      const auto r = hand_depth_order(seq.intrinsics.camera(), hand.spec().hand->forward(p).vertices,
-                                      hand.spec().hand->data().faces, mask, depth,
-                                      {cfg_.joint.depth_order_weight, cfg_.joint.depth_order_margin, 1});
+      const auto r = hand_depth_order(
+          seq.intrinsics.camera(), hand.spec().hand->forward(p).vertices, hand.spec().hand->data().faces, mask, depth,
+          {cfg_.joint.depth_order_weight, cfg_.joint.depth_order_margin, 1, cfg_.joint.depth_order_keep});
       sum += r.loss.value;
       gamma[h] += r.v_transl;
     }
@@ -394,7 +405,10 @@ class JointJob {
       a.put("adam/" + v.name + "/v", v.adam.v);
       a.put("adam/" + v.name + "/steps", std::vector<int64_t>{v.adam.step});
     }
-    a.set_meta({{"stage", "joint"}, {"agent", "all"}, {"iteration", next_iteration}, {"done", done},
+    a.set_meta({{"stage", "joint"},
+                {"agent", "all"},
+                {"iteration", next_iteration},
+                {"done", done},
                 {"config", resume_key(cfg_)}});
     io::write_tensor_archive(path, a);
   }
@@ -423,10 +437,10 @@ class JointJob {
   std::vector<float> object_canonical_;
   std::vector<FrameVectors> vectors_;
   std::vector<raster::Gaussians> cache_;
-  raster::Gaussians posed_;            // the cached pose of the frame being rendered, shifted
-  std::vector<float> posed_download_;  // the posed centres read back when there is no cache
-  std::optional<ops::SdfGrid> sdf_;    // the object's signed distance, when the penetration term is on
-  bool depth_order_ = false;           // the depth-order term is on and there is an object mesh
+  raster::Gaussians posed_;                         // the cached pose of the frame being rendered, shifted
+  std::vector<float> posed_download_;               // the posed centres read back when there is no cache
+  std::optional<ops::SdfGrid> sdf_;                 // the object's signed distance, when the penetration term is on
+  bool depth_order_ = false;                        // the depth-order term is on and there is an object mesh
   std::map<int, std::vector<float>> object_depth_;  // frame -> [H, W] object mesh depth, +inf where none
   std::vector<std::vector<Eigen::Vector3d>> cache_gamma_;
   DeviceTargets targets_;

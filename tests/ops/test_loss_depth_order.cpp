@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -44,8 +45,8 @@ struct Scene {
   std::vector<float> points;
 };
 
-// A hand-like cloud around z = 0.5 partly behind a tilted object plane, a random blob mask, and the
-// object covering a rectangle of the image.
+// A hand-like cloud around z = 0.5, a random blob mask, and the object covering a rectangle of the image:
+// over most of it a surface nearer than the hand (tilted), over the rest one further away.
 Scene random_scene(unsigned seed, bool rotated) {
   Scene s;
   s.camera = test_camera(rotated);
@@ -58,7 +59,8 @@ Scene random_scene(unsigned seed, bool rotated) {
     for (int x = 0; x < W; ++x) {
       const double dx = (x - 17.0) / 12, dy = (y - 15.0) / 10;
       s.mask[y * W + x] = dx * dx + dy * dy + 0.3 * u(rng) < 1.0;
-      if (x >= 6 && x < 33 && y >= 3 && y < 26) s.depth[y * W + x] = static_cast<float>(0.5 + 0.002 * x - 0.001 * y);
+      if (x >= 6 && x < 33 && y >= 3 && y < 26)
+        s.depth[y * W + x] = static_cast<float>(x < 26 ? 0.44 + 0.001 * y : 0.6 - 0.001 * x);
     }
   for (int i = 0; i < 600; ++i) add_point(s.camera, {0.2 * u(rng), 0.15 * u(rng), 0.5 + 0.04 * u(rng)}, s.points);
   add_point(s.camera, {0.0, 0.0, -0.3}, s.points);  // behind the camera
@@ -69,8 +71,7 @@ Scene random_scene(unsigned seed, bool rotated) {
 // The definition, cell by cell.
 double reference_value(const raster::Camera& c, const DepthOrderInput& in, const DepthOrderOptions& o) {
   const int W = c.width, H = c.height;
-  double sum = 0;
-  int cells = 0;
+  std::vector<double> gaps;  // one per cell of C
   for (int cy = 0; cy * o.cell < H; ++cy)
     for (int cx = 0; cx * o.cell < W; ++cx) {
       double best = std::numeric_limits<double>::infinity(), gap = 0;  // nearest depth, its shortfall
@@ -87,26 +88,31 @@ double reference_value(const raster::Camera& c, const DepthOrderInput& in, const
         if (!in.mask[p] || !std::isfinite(in.object_depth[p])) continue;
         if (x.z() < best) best = x.z(), gap = x.z() - in.object_depth[p] + o.margin;
       }
-      if (!std::isfinite(best)) continue;
-      ++cells;
-      if (gap > 0) sum += gap * gap;
+      if (std::isfinite(best)) gaps.push_back(gap);
     }
-  return cells ? o.weight * sum / cells : 0.0;
+  if (gaps.empty()) return 0.0;
+  std::sort(gaps.begin(), gaps.end());
+  const size_t kept = static_cast<size_t>(std::ceil(o.keep * gaps.size() - 1e-9));
+  double sum = 0;
+  for (size_t k = 0; k < kept; ++k) sum += gaps[k] > 0 ? gaps[k] * gaps[k] : 0.0;
+  return o.weight * sum / kept;
 }
 
 TEST(LossDepthOrder, MatchesBruteForceReference) {
   for (const bool rotated : {false, true})
     for (const int cell : {1, 2, 5})
-      for (const double margin : {0.0, 0.004}) {
-        const Scene s = random_scene(11 + cell, rotated);
-        const DepthOrderOptions o{3.0, margin, cell};
-        const auto r = depth_order_loss(s.camera, s.input(), o);
-        const double ref = reference_value(s.camera, s.input(), o);
-        ASSERT_GT(r.behind, 0) << "the scene must put part of the hand behind the object";
-        ASSERT_LT(r.behind, r.cells) << "and part in front";
-        // Both sum the same doubles from the same float inputs, in another order.
-        EXPECT_NEAR(r.value, ref, 1e-12 * ref) << "cell " << cell << " margin " << margin << " rotated " << rotated;
-      }
+      for (const double margin : {0.0, 0.004})
+        for (const double keep : {1.0, 0.8, 0.5}) {
+          const Scene s = random_scene(11 + cell, rotated);
+          const DepthOrderOptions o{3.0, margin, cell, keep};
+          const auto r = depth_order_loss(s.camera, s.input(), o);
+          const double ref = reference_value(s.camera, s.input(), o);
+          ASSERT_GT(r.value, 0.0) << "the scene must put some of the kept cells behind the object";
+          ASSERT_LT(r.behind, r.cells) << "and part in front";
+          // Both sum the same doubles from the same float inputs, in another order.
+          EXPECT_NEAR(r.value, ref, 1e-12 * ref + 1e-300)
+              << "cell " << cell << " margin " << margin << " keep " << keep << " rotated " << rotated;
+        }
 }
 
 // One point per cell, each at its pixel's centre, so that a shift of 1e-5 m (about 0.001 px) moves no
@@ -131,23 +137,26 @@ Scene grid_scene(bool rotated) {
 TEST(LossDepthOrder, RigidShiftGradientMatchesFiniteDifferences) {
   for (const bool rotated : {false, true}) {
     const Scene s = grid_scene(rotated);
-    const DepthOrderOptions o{2.0, 0.001, 2};
-    const auto r = depth_order_loss(s.camera, s.input(), o);
-    ASSERT_GT(r.behind, 10);
-    const double h = 1e-5;
-    for (int k = 0; k < 3; ++k) {
-      double analytic = 0;
-      for (size_t i = 0; i * 3 < r.points.size(); ++i) analytic += r.points[i * 3 + k];
-      Scene plus = s, minus = s;
-      for (size_t i = 0; i * 3 < s.points.size(); ++i) {
-        plus.points[i * 3 + k] += static_cast<float>(h);
-        minus.points[i * 3 + k] -= static_cast<float>(h);
+    for (const double keep : {1.0, 0.5}) {
+      const DepthOrderOptions o{2.0, 0.001, 2, keep};
+      const auto r = depth_order_loss(s.camera, s.input(), o);
+      ASSERT_GT(r.behind, 10);
+      const double h = 1e-5;
+      for (int k = 0; k < 3; ++k) {
+        double analytic = 0;
+        for (size_t i = 0; i * 3 < r.points.size(); ++i) analytic += r.points[i * 3 + k];
+        Scene plus = s, minus = s;
+        for (size_t i = 0; i * 3 < s.points.size(); ++i) {
+          plus.points[i * 3 + k] += static_cast<float>(h);
+          minus.points[i * 3 + k] -= static_cast<float>(h);
+        }
+        const double fd =
+            (depth_order_loss(s.camera, plus.input(), o).value - depth_order_loss(s.camera, minus.input(), o).value) /
+            (2 * h);
+        // The points are floats: the shift carries a rounding of up to 3e-8 m of 1e-5 (0.3 %).
+        EXPECT_NEAR(analytic, fd, 5e-3 * std::abs(analytic) + 1e-9)
+            << "axis " << k << " rotated " << rotated << " keep " << keep;
       }
-      const double fd =
-          (depth_order_loss(s.camera, plus.input(), o).value - depth_order_loss(s.camera, minus.input(), o).value) /
-          (2 * h);
-      // The points are floats: the shift carries a rounding of up to 3e-8 m of 1e-5 (0.3 %).
-      EXPECT_NEAR(analytic, fd, 5e-3 * std::abs(analytic) + 1e-9) << "axis " << k << " rotated " << rotated;
     }
   }
 }
@@ -198,6 +207,38 @@ TEST(LossDepthOrder, HandInFrontIsExactlyZeroAndTheMarginCounts) {
   EXPECT_EQ(r.behind, r.cells);
   EXPECT_NEAR(r.value, 5.0 * 0.01 * 0.01, 1e-8);
   EXPECT_NEAR(r.max_behind, 0.01, 1e-6);
+}
+
+// keep < 1 judges the hand as a whole: the cells most in front decide, the rest do not count.
+TEST(LossDepthOrder, KeepLetsAFewCellsBehindGo) {
+  Scene s = grid_scene(false);
+  const size_t n = s.points.size() / 3;
+  // Every point 1 cm in front of the object, then the first 30 % of them 2 cm behind it.
+  for (size_t i = 0; i < n; ++i) {
+    const double z = i < n * 3 / 10 ? 0.52 : 0.49, z0 = s.points[i * 3 + 2];
+    for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(s.points[i * 3 + k] * z / z0);
+  }
+  auto all = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 2, 1.0});
+  EXPECT_EQ(all.behind, static_cast<int>(n * 3 / 10));
+  EXPECT_NEAR(all.value, 0.3 * 0.02 * 0.02, 0.01 * 0.3 * 0.02 * 0.02);
+  auto half = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 2, 0.5});
+  EXPECT_EQ(half.kept, (all.cells + 1) / 2);
+  EXPECT_EQ(half.behind, all.behind);  // still counted, not penalised
+  EXPECT_EQ(half.value, 0.0);
+  for (double g : half.points) EXPECT_EQ(g, 0.0);
+  // With the whole hand behind, the half nearest the object is pulled and the far half is not.
+  for (size_t i = 0; i < n; ++i) {
+    const double z = 0.52 + 0.01 * static_cast<double>(i) / n, z0 = s.points[i * 3 + 2];
+    for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(s.points[i * 3 + k] * z / z0);
+  }
+  half = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 2, 0.5});
+  EXPECT_EQ(half.behind, half.cells);
+  for (size_t i = 0; i < n; ++i) {
+    if (i < static_cast<size_t>(half.kept))
+      EXPECT_GT(half.points[i * 3 + 2], 0.0) << i;
+    else
+      EXPECT_EQ(half.points[i * 3 + 2], 0.0) << i;
+  }
 }
 
 TEST(LossDepthOrder, EmptyInputsGiveZero) {
@@ -264,6 +305,8 @@ TEST(LossDepthOrder, BadInputIsRefusedByName) {
   expect_refused(s.camera, s.input(), {-1.0, 0.0, 2}, "weight");
   expect_refused(s.camera, s.input(), {1.0, std::nan(""), 2}, "margin");
   expect_refused(s.camera, s.input(), {1.0, 0.0, 0}, "cell");
+  expect_refused(s.camera, s.input(), {1.0, 0.0, 2, 0.0}, "keep");
+  expect_refused(s.camera, s.input(), {1.0, 0.0, 2, 1.5}, "keep");
   raster::Camera flat = s.camera;
   flat.fx = 0;
   expect_refused(flat, s.input(), {}, "camera");

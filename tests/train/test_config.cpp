@@ -82,6 +82,7 @@ TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
   refused({{"joint", {{"penetration_grid", 4}}}}, "joint.penetration_grid");
   refused({{"joint", {{"depth_order_weight", -1.0}}}}, "joint.depth_order_weight");
   refused({{"joint", {{"depth_order_margin", "1cm"}}}}, "joint.depth_order_margin");
+  refused({{"joint", {{"depth_order_keep", 0.0}}}}, "joint.depth_order_keep");
   refused({{"single", {{"frame_optimizer", "sgd"}}}}, "single.frame_optimizer");
   refused({{"joint", {{"background", "grey"}}}}, "joint.background");
   refused({{"joint", {{"loss_normalization", "area"}}}}, "joint.loss_normalization");

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -26,6 +27,7 @@ void check(const raster::Camera& cam, const DepthOrderInput& in, const DepthOrde
   if (!(o.margin >= 0) || !std::isfinite(o.margin))
     bad(fmt::format("margin is {}, expected finite and >= 0", o.margin));
   if (o.cell < 1) bad(fmt::format("cell is {}, expected >= 1", o.cell));
+  if (!(o.keep > 0 && o.keep <= 1)) bad(fmt::format("keep is {}, expected in (0, 1]", o.keep));
   const size_t pixels = static_cast<size_t>(cam.width) * cam.height;
   if (in.mask.size() != pixels)
     bad(fmt::format("mask has {} values, expected H*W = {}*{} = {}", in.mask.size(), cam.height, cam.width, pixels));
@@ -72,17 +74,25 @@ DepthOrderResult depth_order_loss(const raster::Camera& cam, const DepthOrderInp
     Best& b = best[static_cast<size_t>(py / o.cell) * cw + px / o.cell];
     if (x.z() < b.z) b = {x.z(), x.z() - in.object_depth[p] + o.margin, i};
   }
-  for (const Best& b : best) r.cells += std::isfinite(b.z);
+  std::vector<const Best*> cells;
+  for (const Best& b : best)
+    if (std::isfinite(b.z)) cells.push_back(&b);
+  r.cells = static_cast<int>(cells.size());
   if (r.cells == 0) return r;
-  const double scale = o.weight / r.cells;
-  for (const Best& b : best) {
-    if (!std::isfinite(b.z) || !(b.gap > 0)) continue;
-    ++r.behind;
-    r.max_behind = std::max(r.max_behind, b.gap);
-    r.value += scale * b.gap * b.gap;
+  for (const Best* b : cells)
+    if (b->gap > 0) ++r.behind, r.max_behind = std::max(r.max_behind, b->gap);
+  // The ⌈keep·|C|⌉ cells most in front (stable: in cell order among equal gaps).
+  const size_t kept = std::max<size_t>(1, static_cast<size_t>(std::ceil(o.keep * r.cells - 1e-9)));
+  std::stable_sort(cells.begin(), cells.end(), [](const Best* x, const Best* y) { return x->gap < y->gap; });
+  cells.resize(kept);
+  r.kept = static_cast<int>(kept);
+  const double scale = o.weight / static_cast<double>(kept);
+  for (const Best* b : cells) {
+    if (!(b->gap > 0)) continue;
+    r.value += scale * b->gap * b->gap;
     // d/dx_world = Rᵀ (0, 0, dL/dz).
-    const Eigen::Vector3d g = R.transpose().col(2) * (2.0 * scale * b.gap);
-    for (int c = 0; c < 3; ++c) r.points[b.index * 3 + c] += g[c];
+    const Eigen::Vector3d g = R.transpose().col(2) * (2.0 * scale * b->gap);
+    for (int c = 0; c < 3; ++c) r.points[b->index * 3 + c] += g[c];
   }
   return r;
 }

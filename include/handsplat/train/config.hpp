@@ -122,6 +122,9 @@ struct JointStageConfig {
   // hand behind the object is hidden, so the image terms cannot bring it back. 0 = off.
   double depth_order_weight = 0.0;
   double depth_order_margin = 0.0;  // m
+  // Share of those pixels, most in front first, the mean runs over: below 1 the hand is judged as a
+  // whole, so fingertips that a wrong pose curls behind the object do not push it off the object.
+  double depth_order_keep = 1.0;
   // How the render of every agent is compared with the frame inside the union of their masks, as
   // single.background and single.loss_normalization do for one agent (train/image_terms.hpp).
   std::string background = "black";
