@@ -13,7 +13,7 @@ inline int all_finite(__global const float* p, const int k) {
 }
 
 __kernel void project_gaussians(const uint n, const int width, const int height,
-                                __global const float* cam,        // [CAM_FLOATS]
+                                __global const float* cam,        // [HANDSPLAT_CAM_FLOATS]
                                 __global const float* means,      // [n, 3]
                                 __global const float* quats,      // [n, 4] (w, x, y, z), any norm > 0
                                 __global const float* scales,     // [n, 3]
@@ -48,22 +48,22 @@ __kernel void project_gaussians(const uint n, const int width, const int height,
   const float3 mean = vload3(g, means);
   const float3 p = cam_transform(cam, mean);
   const float o = opacities[g];
-  if (p.z < cam[CAM_NEAR] || o < ALPHA_MIN) return;
+  if (p.z < cam[HANDSPLAT_CAM_NEAR] || o < HANDSPLAT_ALPHA_MIN) return;
 
   float R[9], M[9], Sigma[9], W[9], T[6];
   quat_to_rotmat(q, R);
   covariance3d(R, vload3(g, scales), M, Sigma);
-  for (int i = 0; i < 9; ++i) W[i] = cam[CAM_R + i];
-  const float fx = cam[CAM_FX], fy = cam[CAM_FY];
-  const float3 cov2 = project_covariance(p, W, Sigma, fx, fy, cam[CAM_LIM_X], cam[CAM_LIM_Y], T);
+  for (int i = 0; i < 9; ++i) W[i] = cam[HANDSPLAT_CAM_R + i];
+  const float fx = cam[HANDSPLAT_CAM_FX], fy = cam[HANDSPLAT_CAM_FY];
+  const float3 cov2 = project_covariance(p, W, Sigma, fx, fy, cam[HANDSPLAT_CAM_LIM_X], cam[HANDSPLAT_CAM_LIM_Y], T);
   const float det = cov2.x * cov2.z - cov2.y * cov2.y;
   if (!(det > 0.f)) return;
-  const float u = fx * p.x / p.z + cam[CAM_CX];
-  const float v = fy * p.y / p.z + cam[CAM_CY];
+  const float u = fx * p.x / p.z + cam[HANDSPLAT_CAM_CX];
+  const float v = fy * p.y / p.z + cam[HANDSPLAT_CAM_CY];
 
   // Conservative box (contract step 4), padded a hair so float rounding cannot drop a pixel whose
   // α rounds up to 1/255.
-  const float extent = 2.f * log(255.f * o);
+  const float extent = 2.f * log(HANDSPLAT_ALPHA_LEVELS * o);
   const float hw = sqrt(extent * cov2.x) * 1.0001f + 1e-4f;
   const float hh = sqrt(extent * cov2.z) * 1.0001f + 1e-4f;
   // Pixel i is inside when |i + 0.5 - u| <= hw; clamp in float first so huge boxes cannot overflow int.
@@ -83,7 +83,7 @@ __kernel void project_gaussians(const uint n, const int width, const int height,
   depth_key[g] = as_uint(p.z);  // z > 0, so IEEE bits order like the values
 
 #if SH_DEGREE >= 0
-  float3 dir = mean - (float3)(cam[CAM_POS + 0], cam[CAM_POS + 1], cam[CAM_POS + 2]);
+  float3 dir = mean - (float3)(cam[HANDSPLAT_CAM_POS + 0], cam[HANDSPLAT_CAM_POS + 1], cam[HANDSPLAT_CAM_POS + 2]);
   dir *= rsqrt(fmax(dot(dir, dir), 1e-30f));
   float basis[16];
   sh_basis(SH_DEGREE, dir, basis);

@@ -28,19 +28,19 @@ __kernel void sum_gaussian_partials(const uint n,
 }
 
 __kernel void project_gaussians_backward(const uint n,
-                                         __global const float* cam,            // [CAM_FLOATS]
-                                         __global const float* means,          // [n, 3]
-                                         __global const float* quats,          // [n, 4]
-                                         __global const float* scales,         // [n, 3]
-                                         __global const float* colors,         // [n, color floats]
-                                         __global const float* conic,          // [n, 3]
-                                         __global const uint* tiles_touched,   // [n]
-                                         __global const float* summed,         // [n, PARTIALS]
-                                         __global float* v_means,              // [n, 3] out
-                                         __global float* v_quats,              // [n, 4] out
-                                         __global float* v_scales,             // [n, 3] out
-                                         __global float* v_opacities,          // [n] out
-                                         __global float* v_colors) {           // [n, color floats] out
+                                         __global const float* cam,           // [HANDSPLAT_CAM_FLOATS]
+                                         __global const float* means,         // [n, 3]
+                                         __global const float* quats,         // [n, 4]
+                                         __global const float* scales,        // [n, 3]
+                                         __global const float* colors,        // [n, color floats]
+                                         __global const float* conic,         // [n, 3]
+                                         __global const uint* tiles_touched,  // [n]
+                                         __global const float* summed,        // [n, PARTIALS]
+                                         __global float* v_means,             // [n, 3] out
+                                         __global float* v_quats,             // [n, 4] out
+                                         __global float* v_scales,            // [n, 3] out
+                                         __global float* v_opacities,         // [n] out
+                                         __global float* v_colors) {          // [n, color floats] out
   const uint g = get_global_id(0);
   if (g >= n) return;
 #if SH_DEGREE >= 0
@@ -67,7 +67,8 @@ __kernel void project_gaussians_backward(const uint n,
   // Colour.
 #if SH_DEGREE >= 0
   {
-    const float3 d_raw = mean - (float3)(cam[CAM_POS + 0], cam[CAM_POS + 1], cam[CAM_POS + 2]);
+    const float3 d_raw =
+        mean - (float3)(cam[HANDSPLAT_CAM_POS + 0], cam[HANDSPLAT_CAM_POS + 1], cam[HANDSPLAT_CAM_POS + 2]);
     const float inv_len = rsqrt(fmax(dot(d_raw, d_raw), 1e-30f));
     const float3 dir = d_raw * inv_len;
     const int K = (SH_DEGREE + 1) * (SH_DEGREE + 1);
@@ -104,7 +105,7 @@ __kernel void project_gaussians_backward(const uint n,
   const float3 v_cov2 = (float3)(-(a00 * M.x + a01 * M.y), -(a00 * M.y + a01 * M.z), -(a10 * M.y + a11 * M.z));
 
   // Centre u = fx x/z + cx, v = fy y/z + cy; depth output is z itself.
-  const float fx = cam[CAM_FX], fy = cam[CAM_FY];
+  const float fx = cam[HANDSPLAT_CAM_FX], fy = cam[HANDSPLAT_CAM_FY];
   const float rz = 1.f / p.z;
   const float vu = acc[PARTIAL_U], vv = acc[PARTIAL_V];
   v_p += (float3)(vu * fx * rz, vv * fy * rz, -(vu * fx * p.x + vv * fy * p.y) * rz * rz + acc[PARTIAL_DEPTH]);
@@ -114,9 +115,10 @@ __kernel void project_gaussians_backward(const uint n,
   const float3 s = vload3(g, scales);
   quat_to_rotmat(q, R);
   covariance3d(R, s, Mm, Sigma);
-  for (int i = 0; i < 9; ++i) W[i] = cam[CAM_R + i];
-  project_covariance(p, W, Sigma, fx, fy, cam[CAM_LIM_X], cam[CAM_LIM_Y], T);
-  project_covariance_vjp(p, W, Sigma, fx, fy, cam[CAM_LIM_X], cam[CAM_LIM_Y], T, v_cov2, vSigma, &v_p);
+  for (int i = 0; i < 9; ++i) W[i] = cam[HANDSPLAT_CAM_R + i];
+  project_covariance(p, W, Sigma, fx, fy, cam[HANDSPLAT_CAM_LIM_X], cam[HANDSPLAT_CAM_LIM_Y], T);
+  project_covariance_vjp(p, W, Sigma, fx, fy, cam[HANDSPLAT_CAM_LIM_X], cam[HANDSPLAT_CAM_LIM_Y], T, v_cov2, vSigma,
+                         &v_p);
   float3 v_s;
   covariance3d_vjp(R, s, Mm, vSigma, vR, &v_s);
   vstore4(quat_to_rotmat_vjp(q, vR), g, v_quats);

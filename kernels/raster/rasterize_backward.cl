@@ -125,15 +125,12 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       const int pos = (int)(b0 - start + k);
       const float dy = B.v[k] - fy;
       intW ok = MASK((intW)(pos) < count);
-      if (fabs(dy) > B.hh[k] || !any(ok)) {
+      if (row_outside_box(&B, k, dy) || !any(ok)) {
         for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
         continue;
       }
-      const floatW dx = (floatW)(B.u[k]) - fxw;
-      const floatW power = (floatW)(-0.5f * B.cc[k] * dy * dy) - (floatW)(0.5f * B.ca[k]) * dx * dx - (floatW)(B.cb[k] * dy) * dx;
-      const floatW G = exp(power);
-      const floatW alpha = fmin((floatW)(ALPHA_MAX), (floatW)(B.o[k]) * G);
-      ok &= MASK(power <= (floatW)(0.f)) & MASK(alpha >= (floatW)(ALPHA_MIN));
+      floatW dx, G, alpha;
+      ok &= pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
       if (!any(ok)) {
         for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
         continue;
@@ -144,22 +141,22 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       floatW v_alpha_px = (floatW)(0.f);
       for (int c = 0; c < CHANNELS; ++c) {
         const float col = B.col[k * CHANNELS + c];
-        out[PARTIAL_COLOR + c] = hsum(w * dC[c]);
+        out[PARTIAL_COLOR + c] = lane_sumW(w * dC[c]);
         v_alpha_px += ((floatW)(col) - S[c]) * dC[c];
         S[c] = select(S[c], (floatW)(col) * alpha + one_minus * S[c], ok);
       }
       v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
       // The cap binds where o·G > 0.99: α is constant there.
-      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & MASK((floatW)(B.o[k]) * G < (floatW)(ALPHA_MAX)));
+      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & MASK((floatW)(B.o[k]) * G < (floatW)(HANDSPLAT_ALPHA_MAX)));
       const floatW v_power = v_alpha_px * (floatW)(B.o[k]) * G;
-      out[PARTIAL_OPACITY] = hsum(v_alpha_px * G);
-      out[PARTIAL_DEPTH] = hsum(w * dD);
-      out[PARTIAL_CONIC + 0] = hsum(v_power * (-0.5f) * dx * dx);
-      out[PARTIAL_CONIC + 1] = hsum(v_power * (-dy) * dx);
-      out[PARTIAL_CONIC + 2] = -0.5f * dy * dy * hsum(v_power);
-      out[PARTIAL_U] = hsum(-v_power * ((floatW)(B.ca[k]) * dx + (floatW)(B.cb[k] * dy)));
-      out[PARTIAL_V] = hsum(-v_power * ((floatW)(B.cc[k] * dy) + (floatW)(B.cb[k]) * dx));
+      out[PARTIAL_OPACITY] = lane_sumW(v_alpha_px * G);
+      out[PARTIAL_DEPTH] = lane_sumW(w * dD);
+      out[PARTIAL_CONIC + 0] = lane_sumW(v_power * (-0.5f) * dx * dx);
+      out[PARTIAL_CONIC + 1] = lane_sumW(v_power * (-dy) * dx);
+      out[PARTIAL_CONIC + 2] = -0.5f * dy * dy * lane_sumW(v_power);
+      out[PARTIAL_U] = lane_sumW(-v_power * ((floatW)(B.ca[k]) * dx + (floatW)(B.cb[k] * dy)));
+      out[PARTIAL_V] = lane_sumW(-v_power * ((floatW)(B.cc[k] * dy) + (floatW)(B.cb[k]) * dx));
       T = Tg;
     }
     barrier(CLK_LOCAL_MEM_FENCE);

@@ -73,14 +73,12 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
     if (!any(active)) continue;
     for (uint k = 0; k < nb; ++k) {
       const float dy = B.v[k] - fy;
-      if (fabs(dy) > B.hh[k]) continue;  // row outside the conservative box: α < 1/255 everywhere
-      const floatW dx = (floatW)(B.u[k]) - fxw;
-      const floatW power = (floatW)(-0.5f * B.cc[k] * dy * dy) - (floatW)(0.5f * B.ca[k]) * dx * dx - (floatW)(B.cb[k] * dy) * dx;
-      const floatW alpha = fmin((floatW)(ALPHA_MAX), (floatW)(B.o[k]) * exp(power));
-      intW ok = active & MASK(power <= (floatW)(0.f)) & MASK(alpha >= (floatW)(ALPHA_MIN));
+      if (row_outside_box(&B, k, dy)) continue;
+      floatW dx, G, alpha;
+      intW ok = active & pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
       if (!any(ok)) continue;
       const floatW next_T = T * ((floatW)(1.f) - alpha);
-      const intW saturated = ok & MASK(next_T < (floatW)(T_MIN));
+      const intW saturated = ok & MASK(next_T < (floatW)(HANDSPLAT_T_MIN));
       active &= ~saturated;
       ok &= ~saturated;
       const floatW w = select((floatW)(0.f), alpha * T, ok);

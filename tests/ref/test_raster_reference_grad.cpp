@@ -14,6 +14,7 @@
 
 #include "handsplat/ref/raster/rasterize.hpp"
 #include "handsplat/ref/raster/spherical_harmonics.hpp"
+#include "handsplat/render_contract.h"
 
 namespace handsplat::ref {
 namespace {
@@ -48,7 +49,8 @@ Stats check_margins(const Scene& s) {
     st.ok = false;
   };
   const auto pr = project_reference(s.cam, s.g);
-  const double lim_x = 1.3 * s.cam.width / (2 * s.cam.fx), lim_y = 1.3 * s.cam.height / (2 * s.cam.fy);
+  const double lim_x = HANDSPLAT_FRUSTUM_CLAMP * s.cam.width / (2 * s.cam.fx),
+               lim_y = HANDSPLAT_FRUSTUM_CLAMP * s.cam.height / (2 * s.cam.fy);
   std::vector<int> order;
   for (size_t i = 0; i < pr.size(); ++i) {
     if (!pr[i].visible) continue;
@@ -82,18 +84,18 @@ Stats check_margins(const Scene& s) {
         const double d0 = p.u - (i + 0.5), d1 = p.v - (j + 0.5);
         const double raw =
             s.g.opacities[id] * std::exp(-0.5 * (p.conic[0] * d0 * d0 + p.conic[2] * d1 * d1) - p.conic[1] * d0 * d1);
-        if (std::abs(raw / (1 / 255.0) - 1) < kMargin) bad("α at 1/255");
-        if (std::abs(raw / 0.99 - 1) < kMargin) bad("α at 0.99");
-        const double alpha = std::min(raw, 0.99);
-        if (alpha < 1 / 255.0) continue;
+        if (std::abs(raw / HANDSPLAT_ALPHA_MIN - 1) < kMargin) bad("α at 1/255");
+        if (std::abs(raw / HANDSPLAT_ALPHA_MAX - 1) < kMargin) bad("α at 0.99");
+        const double alpha = std::min(raw, HANDSPLAT_ALPHA_MAX);
+        if (alpha < HANDSPLAT_ALPHA_MIN) continue;
         const double next = t * (1 - alpha);
-        if (std::abs(next / 1e-4 - 1) < kMargin) bad("T at 1e-4");
-        if (next < 1e-4) {
+        if (std::abs(next / HANDSPLAT_T_MIN - 1) < kMargin) bad("T at 1e-4");
+        if (next < HANDSPLAT_T_MIN) {
           ++st.stopped_pixels;
           break;
         }
         ++st.composited;
-        st.capped += raw > 0.99;
+        st.capped += raw > HANDSPLAT_ALPHA_MAX;
         edge = edge || p.clamp_x || p.clamp_y;
         t = next;
       }

@@ -11,6 +11,8 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "handsplat/render_contract.h"
+
 namespace handsplat::ops {
 namespace {
 
@@ -111,22 +113,22 @@ void validate_camera(const raster::Camera& c) {
 }
 
 std::vector<float> camera_block(const raster::Camera& c) {
-  std::vector<float> b(22);
+  std::vector<float> b(HANDSPLAT_CAM_FLOATS);
   const Eigen::Matrix3d R = c.rotation();
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) b[i * 3 + j] = static_cast<float>(R(i, j));
+    for (int j = 0; j < 3; ++j) b[HANDSPLAT_CAM_R + i * 3 + j] = static_cast<float>(R(i, j));
   const Eigen::Vector3d t = c.translation(), pos = c.centre();
   for (int i = 0; i < 3; ++i) {
-    b[9 + i] = static_cast<float>(t[i]);
-    b[12 + i] = static_cast<float>(pos[i]);
+    b[HANDSPLAT_CAM_T + i] = static_cast<float>(t[i]);
+    b[HANDSPLAT_CAM_POS + i] = static_cast<float>(pos[i]);
   }
-  b[15] = static_cast<float>(c.fx);
-  b[16] = static_cast<float>(c.fy);
-  b[17] = static_cast<float>(c.cx);
-  b[18] = static_cast<float>(c.cy);
-  b[19] = static_cast<float>(c.near);
-  b[20] = static_cast<float>(1.3 * c.width / (2.0 * c.fx));
-  b[21] = static_cast<float>(1.3 * c.height / (2.0 * c.fy));
+  b[HANDSPLAT_CAM_FX] = static_cast<float>(c.fx);
+  b[HANDSPLAT_CAM_FY] = static_cast<float>(c.fy);
+  b[HANDSPLAT_CAM_CX] = static_cast<float>(c.cx);
+  b[HANDSPLAT_CAM_CY] = static_cast<float>(c.cy);
+  b[HANDSPLAT_CAM_NEAR] = static_cast<float>(c.near);
+  b[HANDSPLAT_CAM_LIM_X] = static_cast<float>(HANDSPLAT_FRUSTUM_CLAMP * c.width / (2.0 * c.fx));
+  b[HANDSPLAT_CAM_LIM_Y] = static_cast<float>(HANDSPLAT_FRUSTUM_CLAMP * c.height / (2.0 * c.fy));
   return b;
 }
 

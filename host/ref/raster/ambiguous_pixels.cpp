@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "handsplat/ref/raster/project_gaussians.hpp"
+#include "handsplat/render_contract.h"
 
 namespace handsplat::ref {
 
@@ -25,12 +26,14 @@ std::vector<char> ambiguous_pixels(const raster::Camera& cam, const GaussiansD& 
         const double dx = p.u - (i + 0.5), dy = p.v - (j + 0.5);
         const double power = -0.5 * (p.conic[0] * dx * dx + p.conic[2] * dy * dy) - p.conic[1] * dx * dy;
         const double raw = g.opacities[k] * std::exp(power);
-        if (std::abs(raw - 1.0 / 255) < kThresholdMargin / 255 * 10 || std::abs(raw - 0.99) < kThresholdMargin) flag = true;
-        const double a = std::min(0.99, raw);
-        if (power > 0 || a < 1.0 / 255) continue;
+        if (std::abs(raw - HANDSPLAT_ALPHA_MIN) < kThresholdMargin / HANDSPLAT_ALPHA_LEVELS * 10 ||
+            std::abs(raw - HANDSPLAT_ALPHA_MAX) < kThresholdMargin)
+          flag = true;
+        const double a = std::min(HANDSPLAT_ALPHA_MAX, raw);
+        if (power > 0 || a < HANDSPLAT_ALPHA_MIN) continue;
         const double next = T * (1 - a);
-        if (std::abs(next - 1e-4) < 1e-4 * 1e-3) flag = true;
-        if (next < 1e-4) break;
+        if (std::abs(next - HANDSPLAT_T_MIN) < HANDSPLAT_T_MIN * 1e-3) flag = true;
+        if (next < HANDSPLAT_T_MIN) break;
         T = next;
       }
       amb[static_cast<size_t>(j) * cam.width + i] = flag;

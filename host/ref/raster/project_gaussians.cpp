@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "handsplat/ref/raster/spherical_harmonics.hpp"
+#include "handsplat/render_contract.h"
 
 namespace handsplat::ref {
 
@@ -18,9 +19,9 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using Mat23 = Eigen::Matrix<double, 2, 3>;
 
-constexpr double kMinOpacity = 1.0 / 255.0;
-constexpr double kClampFactor = 1.3;
-constexpr double kBlur = 0.3;
+constexpr double kMinOpacity = HANDSPLAT_ALPHA_MIN;
+constexpr double kClampFactor = HANDSPLAT_FRUSTUM_CLAMP;
+constexpr double kBlur = HANDSPLAT_COV2D_BLUR;
 
 // R(q) of a unit quaternion (w, x, y, z).
 Matrix3d rotation_of(const double* q) {
@@ -112,7 +113,7 @@ std::vector<ProjectedRef> project_reference(const raster::Camera& cam, const Gau
       pr.cull = CullReason::kOpacity;
       continue;
     }
-    const double extent = 2 * std::log(255 * o);
+    const double extent = 2 * std::log(HANDSPLAT_ALPHA_LEVELS * o);
     pr.half_w = std::sqrt(extent * a);
     pr.half_h = std::sqrt(extent * c);
     // |i + 0.5 − u| <= half_w  ⇔  u − half_w − 0.5 <= i <= u + half_w − 0.5; compared in double

@@ -8,13 +8,16 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "handsplat/render_contract.h"
+
 namespace handsplat::ref {
 
 namespace {
 
-constexpr double kMinAlpha = 1.0 / 255.0;
-constexpr double kMaxAlpha = 0.99;
-constexpr double kMinTransmittance = 1e-4;
+// The kernels compare against the same constants in float (include/handsplat/render_contract.h).
+constexpr double kMinAlpha = HANDSPLAT_ALPHA_MIN;
+constexpr double kMaxAlpha = HANDSPLAT_ALPHA_MAX;
+constexpr double kMinTransmittance = HANDSPLAT_T_MIN;
 
 struct Contribution {
   int id;

@@ -129,7 +129,8 @@ class Rasterizer {
   ocl::Kernel project_, gather_, emit_, ranges_, forward_, backward_, sum_partials_, project_backward_;
 };
 
-// The camera block of kernels/common/camera.clh.
+// The HANDSPLAT_CAM_FLOATS floats of the camera block, laid out as include/handsplat/render_contract.h
+// says (read by kernels/common/camera.clh).
 std::vector<float> camera_block(const raster::Camera& camera);
 // Throws std::invalid_argument naming the field when the camera cannot be rendered.
 void validate_camera(const raster::Camera& camera);
