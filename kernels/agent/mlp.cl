@@ -85,7 +85,8 @@ __kernel void dense_weight_partials(const uint n_pad, const int in, const int ou
   }
   for (int b = 0; b < 4; ++b)
     for (int a = 0; a < 4; ++a)
-      if (o0 + b < out && i0 + a <= in) partials[((size_t)chunk * out + o0 + b) * (in + 1) + i0 + a] = sum16(acc[b][a]);
+      if (o0 + b < out && i0 + a <= in)
+        partials[((size_t)chunk * out + o0 + b) * (in + 1) + i0 + a] = lane_sum16(acc[b][a]);
 }
 
 // v_W [out, in] and v_b [out] from the partials, chunks summed in order.
@@ -96,8 +97,7 @@ __kernel void dense_sum_partials(const int in, const int out, const uint chunks,
   const uint j = get_global_id(0);
   const uint m = (uint)out * (uint)(in + 1);
   if (j >= m) return;
-  float s = 0.f;
-  for (uint c = 0; c < chunks; ++c) s += partials[(size_t)c * m + j];
+  const float s = sum_chunks_at(partials, m, chunks, j);
   const int o = j / (in + 1), i = j % (in + 1);
   if (i < in)
     v_W[(size_t)o * in + i] = s;

@@ -104,3 +104,12 @@ __kernel void pose_joint_partials(const uint n, const int K, const uint chunk,
   for (uint g = g0; g < g1; ++g) s = mad(w[(size_t)g * K + k], v_T[(size_t)g * 16 + e], s);
   partials[((size_t)c * K + k) * 16 + e] = s;
 }
+
+// out[j] = Σ_c partials[c, j] in order of c: the per-joint gradients from pose_joint_partials.
+__kernel void sum_chunks(const uint m, const uint chunks,
+                         __global const float* partials,  // [chunks, m]
+                         __global float* out) {           // [m]
+  const uint j = get_global_id(0);
+  if (j >= m) return;
+  out[j] = sum_chunks_at(partials, m, chunks, j);
+}

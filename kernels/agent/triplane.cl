@@ -3,7 +3,6 @@
 // texel, and one work-item per (texel, channel) sums its run in sorted (= Gaussian) order. No atomics.
 // Conventions (align_corners, planes [3, R, R, C], xy/xz/yz) as host/ref/agent/agent_ref.cpp.
 // Partners: host/ops/agent/agent_ops.cpp (wrapper), tests/ops/test_agent_kernels.cpp.
-#include "agent/agent_reduce.clh"
 
 // Base texel, fraction and dp/dx (0 where clamped) along one axis.
 inline float axis_sample(const float x, const float lo, const float scale, const int R, int* i0, float* dpdx) {

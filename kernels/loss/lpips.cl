@@ -3,16 +3,9 @@
 // Partners: ops/loss/lpips.hpp (host), ref/nn/vgg.hpp (lpips_layer_forward/backward).
 #include "common/defs.clh"
 #include "common/lane_sum.clh"
+#include "common/row16.clh"
 
 #define LPIPS_EPS 1e-10f
-
-// 16 consecutive pixels of one channel plane, zero beyond n.
-inline float16 load16m(__global const float* p, int i0, int n) {
-  if (i0 + 16 <= n) return vload16(0, p + i0);
-  float t[16];
-  for (int i = 0; i < 16; ++i) t[i] = i0 + i < n ? p[i0 + i] : 0.f;
-  return vload16(0, t);
-}
 
 // Work-item: pixels 16*gid .. +15. Writes one partial sum (not yet divided by n) per work-group.
 __kernel void lpips_layer_forward(int c, int n,               // channels, pixels (h * w)
@@ -26,14 +19,14 @@ __kernel void lpips_layer_forward(int c, int n,               // channels, pixel
   if (i0 < n) {
     float16 s0 = 0.f, s1 = 0.f;
     for (int k = 0; k < c; ++k) {
-      const float16 a = load16m(f0 + (size_t)k * n, i0, n), b = load16m(f1 + (size_t)k * n, i0, n);
+      const float16 a = load16_padded(f0 + (size_t)k * n, i0, n), b = load16_padded(f1 + (size_t)k * n, i0, n);
       s0 = fma(a, a, s0);
       s1 = fma(b, b, s1);
     }
     const float16 r0 = 1.f / (sqrt(s0) + LPIPS_EPS), r1 = 1.f / (sqrt(s1) + LPIPS_EPS);
     float16 acc = 0.f;
     for (int k = 0; k < c; ++k) {
-      const float16 d = load16m(f0 + (size_t)k * n, i0, n) * r0 - load16m(f1 + (size_t)k * n, i0, n) * r1;
+      const float16 d = load16_padded(f0 + (size_t)k * n, i0, n) * r0 - load16_padded(f1 + (size_t)k * n, i0, n) * r1;
       acc = fma((float16)(lin[k]) * d, d, acc);
     }
     sum = lane_sum16(acc);  // lanes past n hold d = 0
@@ -61,7 +54,7 @@ __kernel void lpips_layer_backward(int c, int n, float v_scale,
   if (i0 >= n) return;
   float16 s0 = 0.f, s1 = 0.f;
   for (int k = 0; k < c; ++k) {
-    const float16 a = load16m(f0 + (size_t)k * n, i0, n), b = load16m(f1 + (size_t)k * n, i0, n);
+    const float16 a = load16_padded(f0 + (size_t)k * n, i0, n), b = load16_padded(f1 + (size_t)k * n, i0, n);
     s0 = fma(a, a, s0);
     s1 = fma(b, b, s1);
   }
@@ -69,22 +62,15 @@ __kernel void lpips_layer_backward(int c, int n, float v_scale,
   const float16 r0 = 1.f / (len0 + LPIPS_EPS), r1 = 1.f / (sqrt(s1) + LPIPS_EPS);
   float16 af = 0.f;
   for (int k = 0; k < c; ++k) {
-    const float16 a = load16m(f0 + (size_t)k * n, i0, n), b = load16m(f1 + (size_t)k * n, i0, n);
+    const float16 a = load16_padded(f0 + (size_t)k * n, i0, n), b = load16_padded(f1 + (size_t)k * n, i0, n);
     af = fma((2.f * v_scale * lin[k]) * (a * r0 - b * r1), a, af);
   }
   const float16 t = select((float16)(0.f), af * r0 * r0 / len0, len0 > (float16)(0.f));
-  const bool full = i0 + 16 <= n;
   for (int k = 0; k < c; ++k) {
-    const float16 a = load16m(f0 + (size_t)k * n, i0, n), b = load16m(f1 + (size_t)k * n, i0, n);
+    const float16 a = load16_padded(f0 + (size_t)k * n, i0, n), b = load16_padded(f1 + (size_t)k * n, i0, n);
     __global float* dst = v_f0 + (size_t)k * n;
     float16 g = (2.f * v_scale * lin[k]) * (a * r0 - b * r1) * r0 - a * t;
-    if (accumulate) g += load16m(dst, i0, n);
-    if (full) {
-      vstore16(g, 0, dst + i0);
-    } else {
-      float tmp[16];
-      vstore16(g, 0, tmp);
-      for (int i = 0; i0 + i < n; ++i) dst[i0 + i] = tmp[i];
-    }
+    if (accumulate) g += load16_padded(dst, i0, n);
+    store16_clipped(g, dst, i0, n);
   }
 }

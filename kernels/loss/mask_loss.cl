@@ -7,23 +7,7 @@
 // mask_composite (m·x + (1 − m)·b, what the released code feeds SSIM) with its vjp. Partners: host/ops/loss/mask_loss.cpp,
 // host/ref/loss/losses.cpp (reference), tests/ops/test_loss_mask.cpp.
 #include "common/defs.clh"
-
-float16 load_lanes(__global const float* row, const int x0, const int width) {
-  if (x0 + 16 <= width) return vload16(0, row + x0);
-  float t[16];
-  for (int i = 0; i < 16; ++i) t[i] = x0 + i < width ? row[x0 + i] : 0.0f;
-  return vload16(0, t);
-}
-
-void store_lanes(const float16 v, __global float* row, const int x0, const int width) {
-  if (x0 + 16 <= width) {
-    vstore16(v, 0, row + x0);
-    return;
-  }
-  float t[16];
-  vstore16(v, 0, t);
-  for (int i = 0; x0 + i < width; ++i) row[x0 + i] = t[i];
-}
+#include "common/row16.clh"
 
 float channel_of(const int c, const float b0, const float b1, const float b2) { return c == 0 ? b0 : (c == 1 ? b1 : b2); }
 
@@ -42,15 +26,15 @@ __kernel void mask_loss(const int width, const int height, const int l2, const f
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height, cp = get_global_size(2) * plane;
   const size_t row = (size_t)c * plane + (size_t)y * width, mrow = (size_t)y * width;
-  const float16 p = load_lanes(pred + row, x0, width), d = p - load_lanes(gt + row, x0, width);
-  const float16 m = load_lanes(mask + mrow, x0, width), bg = 1.0f - load_lanes(umask + mrow, x0, width);
+  const float16 p = load16_padded(pred + row, x0, width), d = p - load16_padded(gt + row, x0, width);
+  const float16 m = load16_padded(mask + mrow, x0, width), bg = 1.0f - load16_padded(umask + mrow, x0, width);
   const float16 e = p - channel_of(c, b0, b1, b2);
   // sign(0) = 0: the L1 subgradient chosen at a tie (also where nothing covers a pixel over b).
   const float16 in_term = l2 ? m * d * d : m * fabs(d);
   const float16 v_in = l2 ? 2.0f * m * d : m * sign(d);
-  store_lanes(in_term, terms + row, x0, width);
-  store_lanes(bg * fabs(e), terms + cp + row, x0, width);
-  store_lanes(load_lanes(grad + row, x0, width) + w_in * v_in + w_bg * bg * sign(e), grad + row, x0, width);
+  store16_clipped(in_term, terms + row, x0, width);
+  store16_clipped(bg * fabs(e), terms + cp + row, x0, width);
+  store16_clipped(load16_padded(grad + row, x0, width) + w_in * v_in + w_bg * bg * sign(e), grad + row, x0, width);
 }
 
 // out = m·x + (1 − m)·b_c: the image as the released code compares it, the agent inside its mask and
@@ -63,8 +47,8 @@ __kernel void mask_composite(const int width, const int height, const float b0, 
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height;
   const size_t row = (size_t)c * plane + (size_t)y * width, mrow = (size_t)y * width;
-  const float16 m = load_lanes(mask + mrow, x0, width);
-  store_lanes(m * load_lanes(x + row, x0, width) + (1.0f - m) * channel_of(c, b0, b1, b2), out + row, x0, width);
+  const float16 m = load16_padded(mask + mrow, x0, width);
+  store16_clipped(m * load16_padded(x + row, x0, width) + (1.0f - m) * channel_of(c, b0, b1, b2), out + row, x0, width);
 }
 
 // v_x += m · v_out, the vjp of mask_composite. global (ceil(W/16), H, C).
@@ -76,8 +60,9 @@ __kernel void mask_composite_vjp(const int width, const int height,
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height;
   const size_t row = (size_t)c * plane + (size_t)y * width, mrow = (size_t)y * width;
-  const float16 m = load_lanes(mask + mrow, x0, width);
-  store_lanes(load_lanes(v_x + row, x0, width) + m * load_lanes(v_out + row, x0, width), v_x + row, x0, width);
+  const float16 m = load16_padded(mask + mrow, x0, width);
+  store16_clipped(load16_padded(v_x + row, x0, width) + m * load16_padded(v_out + row, x0, width), v_x + row, x0,
+                  width);
 }
 
 // out[p] = max_k masks[k, p], sixteen pixels per work-item.

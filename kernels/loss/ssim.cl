@@ -7,30 +7,10 @@
 //   ssim_grad: that combination, accumulated into the gradient image.
 // Derivation in docs/losses.md. Partners: host/ops/loss/ssim.cpp, host/ref/loss/losses.cpp.
 #include "common/defs.clh"
+#include "common/row16.clh"
 
 #define RADIUS 5
 #define TAPS 11
-
-// Lanes x0 .. x0+15 of a row of `width`, zero outside [0, width).
-float16 load_padded(__global const float* row, const int x0, const int width) {
-  if (x0 >= 0 && x0 + 16 <= width) return vload16(0, row + x0);
-  float t[16];
-  for (int i = 0; i < 16; ++i) {
-    const int x = x0 + i;
-    t[i] = (x >= 0 && x < width) ? row[x] : 0.0f;
-  }
-  return vload16(0, t);
-}
-
-void store_lanes(const float16 v, __global float* row, const int x0, const int width) {
-  if (x0 + 16 <= width) {
-    vstore16(v, 0, row + x0);
-    return;
-  }
-  float t[16];
-  vstore16(v, 0, t);
-  for (int i = 0; x0 + i < width; ++i) row[x0 + i] = t[i];
-}
 
 // global (ceil(W/16), H, C): out planes q*C + c for q in (x, y, xx, yy, xy).
 __kernel void ssim_products(const int width, const int height,
@@ -41,12 +21,12 @@ __kernel void ssim_products(const int width, const int height,
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height, chans = get_global_size(2);
   const size_t row = (size_t)c * plane + (size_t)y * width;
-  const float16 a = load_padded(pred + row, x0, width), b = load_padded(gt + row, x0, width);
-  store_lanes(a, out + row, x0, width);
-  store_lanes(b, out + chans * plane + row, x0, width);
-  store_lanes(a * a, out + 2 * chans * plane + row, x0, width);
-  store_lanes(b * b, out + 3 * chans * plane + row, x0, width);
-  store_lanes(a * b, out + 4 * chans * plane + row, x0, width);
+  const float16 a = load16_padded(pred + row, x0, width), b = load16_padded(gt + row, x0, width);
+  store16_clipped(a, out + row, x0, width);
+  store16_clipped(b, out + chans * plane + row, x0, width);
+  store16_clipped(a * a, out + 2 * chans * plane + row, x0, width);
+  store16_clipped(b * b, out + 3 * chans * plane + row, x0, width);
+  store16_clipped(a * b, out + 4 * chans * plane + row, x0, width);
 }
 
 // global (ceil(W/16), H, planes): horizontal window.
@@ -58,8 +38,8 @@ __kernel void ssim_blur_h(const int width, const int height,
   if (x0 >= width) return;
   const size_t row = ((size_t)p * height + y) * width;
   float16 acc = (float16)(0.0f);
-  for (int k = 0; k < TAPS; ++k) acc = mad((float16)(win[k]), load_padded(in + row, x0 + k - RADIUS, width), acc);
-  store_lanes(acc, out + row, x0, width);
+  for (int k = 0; k < TAPS; ++k) acc = mad((float16)(win[k]), load16_padded(in + row, x0 + k - RADIUS, width), acc);
+  store16_clipped(acc, out + row, x0, width);
 }
 
 // global (ceil(W/16), H, planes): vertical window.
@@ -74,9 +54,9 @@ __kernel void ssim_blur_v(const int width, const int height,
   for (int k = 0; k < TAPS; ++k) {
     const int yy = y + k - RADIUS;
     if (yy < 0 || yy >= height) continue;
-    acc = mad((float16)(win[k]), load_padded(in + plane + (size_t)yy * width, x0, width), acc);
+    acc = mad((float16)(win[k]), load16_padded(in + plane + (size_t)yy * width, x0, width), acc);
   }
-  store_lanes(acc, out + plane + (size_t)y * width, x0, width);
+  store16_clipped(acc, out + plane + (size_t)y * width, x0, width);
 }
 
 // global (ceil(W/16), H, C). With A1 = 2 μx μy + C1, A2 = 2 σxy + C2, B1 = μx² + μy² + C1,
@@ -93,21 +73,21 @@ __kernel void ssim_map(const int width, const int height, const float c1, const 
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height, cp = get_global_size(2) * plane;
   const size_t row = (size_t)c * plane + (size_t)y * width;
-  const float16 mx = load_padded(mom + row, x0, width), my = load_padded(mom + cp + row, x0, width);
-  const float16 exx = load_padded(mom + 2 * cp + row, x0, width), eyy = load_padded(mom + 3 * cp + row, x0, width);
-  const float16 exy = load_padded(mom + 4 * cp + row, x0, width);
-  const float16 m = load_padded(mask + (size_t)y * width, x0, width);
+  const float16 mx = load16_padded(mom + row, x0, width), my = load16_padded(mom + cp + row, x0, width);
+  const float16 exx = load16_padded(mom + 2 * cp + row, x0, width), eyy = load16_padded(mom + 3 * cp + row, x0, width);
+  const float16 exy = load16_padded(mom + 4 * cp + row, x0, width);
+  const float16 m = load16_padded(mask + (size_t)y * width, x0, width);
   const float16 a1 = mad(2.0f * mx, my, (float16)(c1)), a2 = 2.0f * (exy - mx * my) + c2;
   const float16 b1 = mad(mx, mx, mad(my, my, (float16)(c1))), b2 = (exx - mx * mx) + (eyy - my * my) + c2;
   const float16 r = 1.0f / (b1 * b2);
   const float16 s = a1 * a2 * r;
-  store_lanes(m * s, val + row, x0, width);
+  store16_clipped(m * s, val + row, x0, width);
   // s/A1 and s/A2 are written as A2 r and A1 r: A2 = 2σxy + C2 crosses zero where the images
   // anti-correlate, and s (2μy/A2) would then be 0·∞ = NaN although its limit 2μy A1 r is finite.
   const float16 g = gscale * m;
-  store_lanes(g * (2.0f * my * r * (a2 - a1) + 2.0f * mx * s * (1.0f / b2 - 1.0f / b1)), coef + row, x0, width);
-  store_lanes(-g * s / b2, coef + cp + row, x0, width);
-  store_lanes(2.0f * g * a1 * r, coef + 2 * cp + row, x0, width);
+  store16_clipped(g * (2.0f * my * r * (a2 - a1) + 2.0f * mx * s * (1.0f / b2 - 1.0f / b1)), coef + row, x0, width);
+  store16_clipped(-g * s / b2, coef + cp + row, x0, width);
+  store16_clipped(2.0f * g * a1 * r, coef + 2 * cp + row, x0, width);
 }
 
 // global (ceil(W/16), H, C): grad += weight · (G∗a + 2x G∗b + y G∗c).
@@ -120,8 +100,8 @@ __kernel void ssim_grad(const int width, const int height, const float weight,
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height, cp = get_global_size(2) * plane;
   const size_t row = (size_t)c * plane + (size_t)y * width;
-  const float16 x = load_padded(pred + row, x0, width), yv = load_padded(gt + row, x0, width);
-  const float16 d = load_padded(gcoef + row, x0, width) + 2.0f * x * load_padded(gcoef + cp + row, x0, width) +
-                    yv * load_padded(gcoef + 2 * cp + row, x0, width);
-  store_lanes(mad((float16)(weight), d, load_padded(grad + row, x0, width)), grad + row, x0, width);
+  const float16 x = load16_padded(pred + row, x0, width), yv = load16_padded(gt + row, x0, width);
+  const float16 d = load16_padded(gcoef + row, x0, width) + 2.0f * x * load16_padded(gcoef + cp + row, x0, width) +
+                    yv * load16_padded(gcoef + 2 * cp + row, x0, width);
+  store16_clipped(mad((float16)(weight), d, load16_padded(grad + row, x0, width)), grad + row, x0, width);
 }

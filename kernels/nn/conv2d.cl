@@ -3,6 +3,7 @@
 // these kernels (conv3x3 by rows, conv3x3_flat for narrow images) serve forward and backward;
 // host/ops/nn/layers.cpp prepares both weight sets. Partners: ops/nn/layers.hpp, ref/nn/vgg.hpp.
 #include "common/defs.clh"
+#include "common/row16.clh"
 
 // Output channels per work-item (register tile); each holds 16 output pixels of one row in a float16.
 #ifndef CONV_CO
@@ -21,14 +22,6 @@ typedef float4 wvec;
 #else
 #error CONV_CO must be 4, 8 or 16
 #endif
-
-// Loads in[x0 .. x0+15] of one row, zero beyond w (the right padding of the last chunk).
-inline float16 load_row16(__global const float* row, int x0, int w) {
-  if (x0 + 16 <= w) return vload16(0, row + x0);
-  float t[16];
-  for (int i = 0; i < 16; ++i) t[i] = x0 + i < w ? row[x0 + i] : 0.f;
-  return vload16(0, t);
-}
 
 // Work-item (chunk, y, group): pixels x0 = 16*chunk .. x0+15 of row y, output channels
 // co0 = CONV_CO*group .. co0+CONV_CO-1. Global size (ceil(w/16) rounded to the local size, h, cout_pad/CONV_CO).
@@ -58,7 +51,7 @@ __kernel void conv3x3(int cin, int cout, int h, int w,
       const int iy = y + ky - 1;
       if (iy < 0 || iy >= h) continue;
       __global const float* row = plane_in + (size_t)iy * w;
-      const float16 m = load_row16(row, x0, w);
+      const float16 m = load16_padded(row, x0, w);
       const float l = x0 > 0 ? row[x0 - 1] : 0.f;
       const float r = x0 + 16 < w ? row[x0 + 16] : 0.f;
       // The taps kx = 0, 1, 2 read pixels x-1, x, x+1: the chunk shifted by one lane either way.
@@ -81,13 +74,7 @@ __kernel void conv3x3(int cin, int cout, int h, int w,
     if (co0 + j >= cout) break;
     const float16 v = relu ? fmax(acc[j], (float16)(0.f)) : acc[j];
     __global float* o = out + (size_t)(co0 + j) * plane + (size_t)y * w;
-    if (x0 + 16 <= w) {
-      vstore16(v, 0, o + x0);
-    } else {
-      float t[16];
-      vstore16(v, 0, t);
-      for (int i = 0; x0 + i < w; ++i) o[x0 + i] = t[i];
-    }
+    store16_clipped(v, o, x0, w);
   }
 }
 
@@ -155,12 +142,6 @@ __kernel void conv3x3_flat(int cin, int cout, int h, int w,
     if (co0 + j >= cout) break;
     const float16 v = relu ? fmax(acc[j], (float16)(0.f)) : acc[j];
     __global float* o = out + (size_t)(co0 + j) * plane;
-    if (p0 + 16 <= plane) {
-      vstore16(v, 0, o + p0);
-    } else {
-      float t[16];
-      vstore16(v, 0, t);
-      for (int i = 0; p0 + i < plane; ++i) o[p0 + i] = t[i];
-    }
+    store16_clipped(v, o, p0, plane);
   }
 }
