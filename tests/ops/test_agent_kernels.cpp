@@ -79,9 +79,11 @@ class AgentKernels : public ClTest {
     for (size_t g = 0; g < n; ++g)
       for (int a = 0; a < 3; ++a) {
         // Keep off texel lines: there the position derivative jumps, and float and double may pick
-        // different sides.
+        // different sides. kTexelLineMargin (texels) is far above the float texel coordinate's error
+        // (~2 ulp of R = 256, 6e-5 texels) and low enough to leave the samples near uniform.
+        constexpr double kTexelLineMargin = 2e-3;
         double t = u(rng) * (R - 1);
-        if (std::abs(t - std::round(t)) < 2e-3) t += 4e-3;
+        if (std::abs(t - std::round(t)) < kTexelLineMargin) t += 2 * kTexelLineMargin;
         pts[g * 3 + a] = static_cast<float>(s.lo[a] + t / (R - 1) * (s.hi[a] - s.lo[a]));
       }
     const size_t F = 3 * C;
@@ -267,7 +269,15 @@ TEST_F(AgentKernels, PoseRejectsBadSizes) {
 
 // Posing a hand's Gaussians by the model's A_k (LBS with the template weights reproduces the model's
 // vertices when the Gaussians sit on the rest vertices and pose correctives are off), then the kernel's
-// dL/dA_k, dL/dQ_k folded and chained through HandJacobians against finite differences in (Φ, θ, β, Γ).
+// dL/dA_k, dL/dQ_k folded and chained through HandJacobians against the reference's chained the same
+// way, and that against finite differences in (Φ, θ, β, Γ).
+// The chained gradient from the kernel's dL/dA_k, dL/dQ_k against the same chain from ref::pose_vjp's,
+// relative to 1 + |want|: 30 Gaussians' float terms per joint, 6e-8 measured, so 1e-6 leaves a factor
+// of about fifteen.
+constexpr double kChainKernelVsRef = 1e-6;
+// The reference's chained gradient against central differences of the double reference, step 1e-6:
+// truncation and rounding near 1e-9 for a loss of order 10 (1.4e-9 measured).
+constexpr double kChainRefVsFd = 1e-7;
 TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   auto data = random_hand_data(30, 7);
   data.posedirs.setZero();
@@ -303,11 +313,17 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   auto dvm = up(vm), dvq = up(vq), dvs = up(std::vector<float>(n * 3, 0.f));
   ops::PoseGradBuffers g;
   pose.backward(queue_, 16, 1.f, dx, dq, dw, n, dvm, dvq, dvs, g);
-  Vec vA(g.A.begin(), g.A.end());
-  ref::fold_quat_grads(16, A, Q, Vec(g.Q.begin(), g.Q.end()), vA);
-  Eigen::Matrix<double, 16, 12, Eigen::RowMajor> gA;
-  for (int i = 0; i < 16 * 12; ++i) gA.data()[i] = vA[i];
-  const auto grad = jac.vjp(Eigen::Matrix<double, 21, 3, Eigen::RowMajor>::Zero(), gA);
+  // The same chain from the kernel's dL/dA_k, dL/dQ_k and from the reference's (ref::pose_vjp).
+  auto chain = [&](const Vec& v_A, const Vec& v_Q) {
+    Vec vA = v_A;
+    ref::fold_quat_grads(16, A, Q, v_Q, vA);
+    Eigen::Matrix<double, 16, 12, Eigen::RowMajor> gA;
+    for (int i = 0; i < 16 * 12; ++i) gA.data()[i] = vA[i];
+    return jac.vjp(Eigen::Matrix<double, 21, 3, Eigen::RowMajor>::Zero(), gA);
+  };
+  const auto grad = chain(Vec(g.A.begin(), g.A.end()), Vec(g.Q.begin(), g.Q.end()));
+  const auto G = ref::pose_vjp(16, A, Q, 1.0, to_d(x), to_d(qg), to_d(s), to_d(w), to_d(vm), to_d(vq), Vec(n * 3, 0.0));
+  const auto grad_ref = chain(G.A, G.Q);
   // The Gaussians are fixed in the rest space (x held at v_shaped(β0)), so L depends on params only via A_k.
   auto loss = [&](const Eigen::Matrix<double, models::kNumParams, 1>& v) {
     const auto pp = models::HandParams::from_vector(v);
@@ -325,7 +341,10 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
     vp[i] += 1e-6;
     vmn[i] -= 1e-6;
     const double fd = (loss(vp) - loss(vmn)) / 2e-6;
-    EXPECT_NEAR(grad[i], fd, 2e-3 * (1 + std::abs(fd))) << "param " << i;
+    ASSERT_TRUE(std::isfinite(grad[i])) << "param " << i;
+    EXPECT_NEAR(grad[i], grad_ref[i], kChainKernelVsRef * (1 + std::abs(grad_ref[i])))
+        << "param " << i << " kernel vs reference";
+    EXPECT_NEAR(grad_ref[i], fd, kChainRefVsFd * (1 + std::abs(fd))) << "param " << i << " reference vs differences";
   }
 }
 

@@ -1,10 +1,15 @@
 // The device Agent (include/handsplat/ops/agent/agent.hpp) end to end on a tiny hand agent (20 Gaussians,
 // C = 2, R = 4, hidden widths 3): its outputs against the composed double references, and its gradients
 // (planes, every weight and bias, μ, and through the folded dL/dA_k the per-joint rotation and translation)
-// against central finite differences of those references. Plus an object agent (K = 1) placement.
+// against the references' own vjps chained the same way, which are in turn checked against central finite
+// differences of the composed references. Plus an object agent (K = 1) placement.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <random>
+#include <string>
 
 #include "handsplat/ops/agent/agent.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
@@ -91,7 +96,7 @@ struct RefOut {
   Vec means, quats, colors, scales;
 };
 
-RefOut reference(const Tiny& t, const Params& p) {
+ref::TriplaneShape agent_box(const Tiny& t) {
   ref::TriplaneShape s;
   s.resolution = t.R;
   s.channels = t.C;
@@ -100,13 +105,23 @@ RefOut reference(const Tiny& t, const Params& p) {
     s.lo[a] = t.init.lo[a] - t.cfg.box_margin * ext;
     s.hi[a] = t.init.hi[a] + t.cfg.box_margin * ext;
   }
+  return s;
+}
+
+Vec lbs_prior(const Tiny& t) {
+  Vec prior(t.n * t.K);
+  for (size_t i = 0; i < prior.size(); ++i)
+    prior[i] = static_cast<double>(t.cfg.lbs_temperature * std::log(std::max(t.init.weights[i], 0.f) + 1e-6f));
+  return prior;
+}
+
+RefOut reference(const Tiny& t, const Params& p) {
+  const ref::TriplaneShape s = agent_box(t);
   const int F = 3 * t.C;
   const auto feats = ref::triplane_sample(s, p.planes, p.mu);
   const auto craw = mlp(feats, t.n, {F, 3, 3}, p, 0);
   const auto draw = mlp(feats, t.n, {F, 3, t.K}, p, 2);
-  Vec prior(t.n * t.K);
-  for (size_t i = 0; i < prior.size(); ++i)
-    prior[i] = static_cast<double>(t.cfg.lbs_temperature * std::log(std::max(t.init.weights[i], 0.f) + 1e-6f));
+  const Vec prior = lbs_prior(t);
   const auto w = ref::softmax_forward(t.n, t.K, draw, prior, t.cfg.lbs_temperature);
   const Vec A = transforms_of(p.phi, p.gamma);
   Vec x = p.mu, q(t.init.quats.begin(), t.init.quats.end()), sc(t.init.scales.begin(), t.init.scales.end());
@@ -123,6 +138,95 @@ RefOut reference(const Tiny& t, const Params& p) {
   const auto o = ref::pose_forward(t.K, A, ref::joint_quats(t.K, A), 1.0, x, q, sc, w);
   return {o.means, o.quats, ref::sigmoid_forward(craw), o.scales};
 }
+
+// dL/d(every field of Params) for L = vm·means + vq·quats + vc·colors + vs·scales, by the references'
+// vjps run back through reference(): what the device Agent's backward pass computes, in double.
+Params reference_grads(const Tiny& t, const Params& p) {
+  const ref::TriplaneShape s = agent_box(t);
+  const int F = 3 * t.C, n = t.n;
+  Params g;
+  g.W.resize(p.W.size());
+  g.b.resize(p.b.size());
+  const auto feats = ref::triplane_sample(s, p.planes, p.mu);
+  Vec v_feats(feats.size(), 0.0);
+  // One MLP: forward keeping each layer's input, then dense_vjp from the last layer down.
+  auto mlp_vjp = [&](const std::vector<int>& dims, size_t first, const auto& out_grad) {
+    std::vector<Vec> in{feats};
+    for (size_t l = 0; l + 1 < dims.size(); ++l)
+      in.push_back(
+          ref::dense_forward(in[l], n, dims[l], dims[l + 1], p.W[first + l], p.b[first + l], l + 2 < dims.size()));
+    Vec v_y = out_grad(in.back());
+    for (size_t l = dims.size() - 1; l-- > 0;) {
+      Vec v_x;
+      ref::dense_vjp(in[l], n, dims[l], dims[l + 1], p.W[first + l], p.b[first + l], l + 2 < dims.size(), v_y, v_x,
+                     g.W[first + l], g.b[first + l]);
+      v_y = std::move(v_x);
+    }
+    for (size_t i = 0; i < v_feats.size(); ++i) v_feats[i] += v_y[i];
+  };
+  mlp_vjp({F, 3, 3}, 0, [&](const Vec& craw) {
+    Vec v;
+    ref::sigmoid_vjp(craw, t.vc, v);
+    return v;
+  });
+  const Vec A = transforms_of(p.phi, p.gamma), Q = ref::joint_quats(t.K, A);
+  Vec x = p.mu, q(t.init.quats.begin(), t.init.quats.end()), sc(t.init.scales.begin(), t.init.scales.end());
+  if (t.cfg.learn_geometry) {
+    const Vec graw = mlp(feats, n, {F, 3, 10}, p, 4);
+    for (int i = 0; i < n; ++i) {
+      for (int c = 0; c < 4; ++c) q[i * 4 + c] += graw[i * 10 + c];
+      for (int c = 0; c < 3; ++c) {
+        sc[i * 3 + c] *= std::exp(graw[i * 10 + 4 + c]);
+        x[i * 3 + c] += graw[i * 10 + 7 + c];
+      }
+    }
+  }
+  const Vec prior = lbs_prior(t);
+  const Vec draw = mlp(feats, n, {F, 3, t.K}, p, 2);
+  const Vec w = ref::softmax_forward(n, t.K, draw, prior, t.cfg.lbs_temperature);
+  const ref::PoseGrads pg = ref::pose_vjp(t.K, A, Q, 1.0, x, q, sc, w, t.vm, t.vq, t.vs);
+  mlp_vjp({F, 3, t.K}, 2, [&](const Vec&) {
+    Vec v;
+    ref::softmax_vjp(n, t.K, draw, prior, t.cfg.lbs_temperature, pg.w, v);
+    return v;
+  });
+  if (t.cfg.learn_geometry)  // raw = (δq, δs, δx): q0 + δq, s0 exp(δs), μ + δx
+    mlp_vjp({F, 3, 10}, 4, [&](const Vec&) {
+      Vec v(static_cast<size_t>(n) * 10);
+      for (int i = 0; i < n; ++i) {
+        for (int c = 0; c < 4; ++c) v[i * 10 + c] = pg.q[i * 4 + c];
+        for (int c = 0; c < 3; ++c) {
+          v[i * 10 + 4 + c] = pg.scales[i * 3 + c] * sc[i * 3 + c];
+          v[i * 10 + 7 + c] = pg.x[i * 3 + c];
+        }
+      }
+      return v;
+    });
+  g.mu = pg.x;  // x = μ (+ δx): the posed centre's gradient, plus the triplane's below
+  ref::triplane_sample_vjp(s, p.planes, p.mu, v_feats, g.planes, g.mu);
+  Vec vA = pg.A;
+  ref::fold_quat_grads(t.K, A, Q, pg.Q, vA);
+  for (int k = 0; k < t.K; ++k) {
+    std::array<double, 12> vAk{};
+    std::copy(vA.begin() + 12 * k, vA.begin() + 12 * (k + 1), vAk.begin());
+    Eigen::Vector3d vphi, vgamma;
+    ref::rigid_transform_vjp(p.phi[k], 1.0, vAk, vphi, vgamma);
+    g.phi.push_back(vphi);
+    g.gamma.push_back(vgamma);
+  }
+  return g;
+}
+
+// Float kernels against the double references' vjps, |got − want| <= atol + rtol·|want|: each entry
+// passes through the triplane, two dense layers, a head and the posing in float and sums the terms of
+// up to 20 Gaussians; the largest error measured is 1.4e-6·(1 + |want|) (entries up to ~15), so 1e-5
+// leaves a factor of seven.
+constexpr double kKernelVsRefAtol = 1e-5;
+constexpr double kKernelVsRefRtol = 1e-5;
+// The references' vjps against central differences of the composed double reference, step 1e-6:
+// truncation ~h²·L''' and rounding ~1e-16·|L|/h for L of order 10² stay near 1e-9 (2.4e-9 measured).
+constexpr double kRefVsFdAtol = 1e-7;
+constexpr double kRefVsFdRtol = 1e-7;
 
 class AgentModel : public ClTest {};
 
@@ -177,30 +281,41 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
     const auto o = reference(t, pp);
     return dotd(t.vm, o.means) + dotd(t.vq, o.quats) + dotd(t.vc, o.colors) + dotd(t.vs, o.scales);
   };
+  const Params want_grad = reference_grads(t, p);
   const double h = 1e-6;
-  auto check = [&](Vec& field, const std::vector<float>& grad, const std::string& what) {
-    ASSERT_EQ(field.size(), grad.size()) << what;
-    for (size_t i = 0; i < field.size(); ++i) {
-      const double x0 = field[i];
-      field[i] = x0 + h;
-      const double fp = loss(p);
-      field[i] = x0 - h;
-      const double fm = loss(p);
-      field[i] = x0;
-      const double fd = (fp - fm) / (2 * h);
-      EXPECT_NEAR(grad[i], fd, 2e-3 * (1 + std::abs(fd))) << what << "[" << i << "]";
-    }
+  auto fd_of = [&](double& x) {
+    const double x0 = x;
+    x = x0 + h;
+    const double fp = loss(p);
+    x = x0 - h;
+    const double fm = loss(p);
+    x = x0;
+    return (fp - fm) / (2 * h);
   };
-  check(p.planes, g.planes.read(queue_), "planes");
-  check(p.mu, g.means.read(queue_), "means");
+  // The kernels' gradient against the references' vjps, and those against central differences.
+  auto compare = [&](double got, double ref_grad, double& x, const std::string& what) {
+    EXPECT_TRUE(std::isfinite(got)) << what;
+    EXPECT_NEAR(got, ref_grad, kKernelVsRefAtol + kKernelVsRefRtol * std::abs(ref_grad))
+        << what << " kernel vs reference";
+    const double fd = fd_of(x);
+    EXPECT_NEAR(ref_grad, fd, kRefVsFdAtol + kRefVsFdRtol * std::abs(fd)) << what << " reference vs differences";
+  };
+  auto check = [&](Vec& field, const Vec& ref_grad, const std::vector<float>& grad, const std::string& what) {
+    ASSERT_EQ(field.size(), grad.size()) << what;
+    ASSERT_EQ(ref_grad.size(), grad.size()) << what;
+    for (size_t i = 0; i < field.size(); ++i)
+      compare(grad[i], ref_grad[i], field[i], what + "[" + std::to_string(i) + "]");
+  };
+  check(p.planes, want_grad.planes, g.planes.read(queue_), "planes");
+  check(p.mu, want_grad.mu, g.means.read(queue_), "means");
   for (size_t l = 0; l < 2; ++l) {
-    check(p.W[l], g.appearance[l].W.read(queue_), "appearance W" + std::to_string(l));
-    check(p.b[l], g.appearance[l].b.read(queue_), "appearance b" + std::to_string(l));
-    check(p.W[2 + l], g.deformation[l].W.read(queue_), "deformation W" + std::to_string(l));
-    check(p.b[2 + l], g.deformation[l].b.read(queue_), "deformation b" + std::to_string(l));
+    check(p.W[l], want_grad.W[l], g.appearance[l].W.read(queue_), "appearance W" + std::to_string(l));
+    check(p.b[l], want_grad.b[l], g.appearance[l].b.read(queue_), "appearance b" + std::to_string(l));
+    check(p.W[2 + l], want_grad.W[2 + l], g.deformation[l].W.read(queue_), "deformation W" + std::to_string(l));
+    check(p.b[2 + l], want_grad.b[2 + l], g.deformation[l].b.read(queue_), "deformation b" + std::to_string(l));
     if (geometry) {
-      check(p.W[4 + l], g.geometry[l].W.read(queue_), "geometry W" + std::to_string(l));
-      check(p.b[4 + l], g.geometry[l].b.read(queue_), "geometry b" + std::to_string(l));
+      check(p.W[4 + l], want_grad.W[4 + l], g.geometry[l].W.read(queue_), "geometry W" + std::to_string(l));
+      check(p.b[4 + l], want_grad.b[4 + l], g.geometry[l].b.read(queue_), "geometry b" + std::to_string(l));
     }
   }
   // Joint transforms: chain the folded dL/dA_k through each rigid A_k(φ_k, γ_k).
@@ -210,18 +325,9 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
     Eigen::Vector3d vphi, vgamma;
     ref::rigid_transform_vjp(p.phi[k], 1.0, vA, vphi, vgamma);
     for (int c = 0; c < 3; ++c) {
-      for (int which = 0; which < 2; ++which) {
-        double& x = which ? p.gamma[k][c] : p.phi[k][c];
-        const double x0 = x;
-        x = x0 + h;
-        const double fp = loss(p);
-        x = x0 - h;
-        const double fm = loss(p);
-        x = x0;
-        const double fd = (fp - fm) / (2 * h);
-        EXPECT_NEAR(which ? vgamma[c] : vphi[c], fd, 2e-3 * (1 + std::abs(fd)))
-            << (which ? "gamma" : "phi") << " joint " << k;
-      }
+      const std::string joint = " joint " + std::to_string(k) + "[" + std::to_string(c) + "]";
+      compare(vphi[c], want_grad.phi[k][c], p.phi[k][c], "phi" + joint);
+      compare(vgamma[c], want_grad.gamma[k][c], p.gamma[k][c], "gamma" + joint);
     }
   }
 }

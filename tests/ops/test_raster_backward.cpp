@@ -158,11 +158,18 @@ TEST_P(RasterBackward, GradientsAreBitIdenticalRunToRun) {
   EXPECT_EQ(a.scales, b.scales);
   EXPECT_EQ(a.opacities, b.opacities);
   EXPECT_EQ(a.colors, b.colors);
-  // The atomic mode adds the same per-tile partials in another order: equal up to rounding.
+  // The atomic mode adds the same per-tile partials in another order: equal up to rounding. A float
+  // sum of the ~tens of tiles' partials per Gaussian moves by a few ulp of its largest term when
+  // reordered, and cancellation can make that large against a small total: 1e-4 relative plus 1e-6
+  // of the buffer's largest entry.
+  constexpr double kReorderRtol = 1e-4, kReorderAtolRel = 1e-6;
   const auto c = device_grads(g, cam, {0.f, 0.f, 0.f}, options(), w, true);
-  expect_grads_near(c.means, std::vector<double>(a.means.begin(), a.means.end()), 1e-4, 1e-6, "atomic v_means");
-  expect_grads_near(c.opacities, std::vector<double>(a.opacities.begin(), a.opacities.end()), 1e-4, 1e-6, "atomic v_opacities");
-  expect_grads_near(c.colors, std::vector<double>(a.colors.begin(), a.colors.end()), 1e-4, 1e-6, "atomic v_colors");
+  auto near_det = [&](const std::vector<float>& got, const std::vector<float>& want, const std::string& what) {
+    expect_grads_near(got, std::vector<double>(want.begin(), want.end()), kReorderRtol, kReorderAtolRel, what);
+  };
+  near_det(c.means, a.means, "atomic v_means");
+  near_det(c.opacities, a.opacities, "atomic v_opacities");
+  near_det(c.colors, a.colors, "atomic v_colors");
 }
 
 // A device with 32 KiB of local memory (the OpenCL 1.2 minimum; rusticl, Oclgrind, many mobile
