@@ -1,4 +1,5 @@
-// Lazy row Adam (include/handsplat/train/frame_optimizer.hpp).
+// Host Adam steps of the per-frame parameters: dense, lazy per row, and the shared offset
+// (include/handsplat/train/frame_optimizer.hpp).
 #include "handsplat/train/frame_optimizer.hpp"
 
 #include <fmt/format.h>
@@ -8,8 +9,24 @@
 
 namespace handsplat::train {
 
+void dense_adam_step(std::vector<double>& params, const std::vector<double>& grads, HostAdamState& state, double lr) {
+  if (grads.size() != params.size())
+    throw std::invalid_argument(
+        fmt::format("dense_adam_step: {} gradients for {} parameters", grads.size(), params.size()));
+  constexpr double b1 = 0.9, b2 = 0.999, eps = 1e-15;
+  state.m.resize(params.size(), 0.0);
+  state.v.resize(params.size(), 0.0);
+  const int t = ++state.step;
+  const double bc1 = 1.0 - std::pow(b1, t), bc2 = 1.0 - std::pow(b2, t);
+  for (size_t i = 0; i < params.size(); ++i) {
+    state.m[i] = b1 * state.m[i] + (1 - b1) * grads[i];
+    state.v[i] = b2 * state.v[i] + (1 - b2) * grads[i] * grads[i];
+    params[i] -= lr / bc1 * state.m[i] / (std::sqrt(state.v[i]) / std::sqrt(bc2) + eps);
+  }
+}
+
 void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                        ref::AdamStateD& state, std::vector<int>& row_steps, double lr) {
+                        HostAdamState& state, std::vector<int>& row_steps, double lr) {
   if (width < 1 || values.size() % static_cast<size_t>(width) != 0 || grads.size() != values.size() ||
       state.m.size() != values.size() || state.v.size() != values.size())
     throw std::invalid_argument(fmt::format("lazy_row_adam_step: {} values of width {}, {} gradients, state {}/{}",
@@ -34,7 +51,7 @@ void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& 
 }
 
 void shared_offset_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                             ref::AdamStateD& state, double lr) {
+                             HostAdamState& state, double lr) {
   if (width < 1 || values.size() % static_cast<size_t>(width) != 0 || grads.size() != values.size() ||
       state.m.size() != static_cast<size_t>(width) || state.v.size() != static_cast<size_t>(width))
     throw std::invalid_argument(fmt::format("shared_offset_adam_step: {} values of width {}, {} gradients, state {}/{}",
@@ -43,7 +60,7 @@ void shared_offset_adam_step(std::vector<double>& values, const std::vector<doub
   std::vector<double> g(static_cast<size_t>(width), 0.0), offset(static_cast<size_t>(width), 0.0);
   for (size_t r = 0; r < rows; ++r)
     for (int c = 0; c < width; ++c) g[static_cast<size_t>(c)] += grads[r * static_cast<size_t>(width) + c];
-  ref::adam_step(offset, g, state, lr);
+  dense_adam_step(offset, g, state, lr);
   for (size_t r = 0; r < rows; ++r)
     for (int c = 0; c < width; ++c) values[r * static_cast<size_t>(width) + c] += offset[static_cast<size_t>(c)];
 }

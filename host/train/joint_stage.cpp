@@ -17,9 +17,8 @@
 #include "handsplat/ops/loss/sdf_grid.hpp"
 #include "handsplat/ops/loss/surface_contact_loss.hpp"
 #include "handsplat/ops/optim/adam.hpp"
-#include "handsplat/ref/agent/agent_ref.hpp"
-#include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/frame_optimizer.hpp"
 #include "handsplat/train/image_terms.hpp"
 #include "handsplat/train/op_options.hpp"
 #include "handsplat/train/scene.hpp"
@@ -36,7 +35,7 @@ struct FrameVectors {
   AgentModel* hand = nullptr;
   int column = 0;  // kGamma or kPhi
   std::string name;
-  ref::AdamStateD adam;
+  HostAdamState adam;
   std::vector<double> grad;
 
   std::vector<double> values() const {
@@ -185,7 +184,7 @@ class JointJob {
                                                i / 3, it));
     for (auto& v : vectors_) {
       std::vector<double> values = v.values();
-      ref::adam_step(values, v.grad, v.adam, v.column != kGamma                 ? cfg_.joint.lr_global_orient
+      dense_adam_step(values, v.grad, v.adam, v.column != kGamma                 ? cfg_.joint.lr_global_orient
                                   : cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it)
                                                                    : cfg_.joint.lr_transl);
       v.set(values);

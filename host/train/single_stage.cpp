@@ -14,7 +14,6 @@
 #include "handsplat/ops/loss/gaussian_reg.hpp"
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/ops/optim/adam.hpp"
-#include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
 #include "handsplat/train/frame_optimizer.hpp"
 #include "handsplat/train/image_terms.hpp"
@@ -167,7 +166,7 @@ class SingleJob {
       if (cfg_.single.frame_optimizer == "lazy")
         lazy_row_adam_step(model_.track.values, g_track, model_.track.width, track_adam_, row_steps_, lr);
       else
-        ref::adam_step(model_.track.values, g_track, track_adam_, lr);
+        dense_adam_step(model_.track.values, g_track, track_adam_, lr);
       if (shared_schedule_ && it >= cfg_.single.frame_shared_from)
         shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_, (*shared_schedule_)(it));
     }
@@ -246,8 +245,8 @@ class SingleJob {
   std::optional<ops::LogLinearSchedule> shared_schedule_;  // set when single.lr_frame_shared > 0
   std::vector<NamedTensor> tensors_;
   std::vector<std::unique_ptr<ops::Adam>> adams_;
-  ref::AdamStateD track_adam_;
-  ref::AdamStateD shared_adam_;  // single.lr_frame_shared: the sequence-wide correction, [width]
+  HostAdamState track_adam_;
+  HostAdamState shared_adam_;  // single.lr_frame_shared: the sequence-wide correction, [width]
   std::vector<int> row_steps_;  // single.frame_optimizer "lazy": steps taken by each frame's row
   // The released code's L_LBS targets at the current canonical centres (single.lbs_target_every).
   void refresh_lbs_targets() {

@@ -1,5 +1,5 @@
-// The per-frame parameters' lazy row Adam (include/handsplat/train/frame_optimizer.hpp) against the
-// dense reference step (ref::adam_step): identical when every row has a gradient every step; rows
+// The per-frame parameters' host Adam (include/handsplat/train/frame_optimizer.hpp): the dense step
+// equals the reference's (ref::adam_step) bit for bit; the lazy row step against the dense reference: identical when every row has a gradient every step; rows
 // without one keep their values and state; a row's first step is lr per coordinate (Adam's
 // bias-corrected m̂/√v̂ = sign g), however long it waited; bad shapes are refused. The shared
 // correction moves every row by one Adam step on the summed gradient, whichever row had it.
@@ -25,13 +25,35 @@ std::vector<double> random_vector(size_t n, std::mt19937& rng, double scale) {
   return v;
 }
 
-ref::AdamStateD zero_state(size_t n) { return {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), 0}; }
+train::HostAdamState zero_state(size_t n) { return {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), 0}; }
+ref::AdamStateD zero_ref_state(size_t n) { return {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), 0}; }
+
+// The trainer's host Adam is the reference's formula: bit for bit, state and all, over many steps.
+TEST(DenseAdam, EqualsTheReferenceStepBitForBit) {
+  std::mt19937 rng(11);
+  const size_t n = 7;
+  std::vector<double> got = random_vector(n, rng, 1.0), want = got;
+  train::HostAdamState state;
+  ref::AdamStateD ref_state;
+  for (int it = 0; it < 30; ++it) {
+    // Every third step has a zero gradient, where only the moments' decay moves the parameters.
+    const auto g = it % 3 == 0 ? std::vector<double>(n, 0.0) : random_vector(n, rng, 0.5);
+    train::dense_adam_step(got, g, state, 3e-3);
+    ref::adam_step(want, g, ref_state, 3e-3);
+  }
+  EXPECT_EQ(got, want);
+  EXPECT_EQ(state.m, ref_state.m);
+  EXPECT_EQ(state.v, ref_state.v);
+  EXPECT_EQ(state.step, ref_state.step);
+  EXPECT_THROW(train::dense_adam_step(got, std::vector<double>(n + 1), state, 1e-3), std::invalid_argument);
+}
 
 TEST(LazyRowAdam, EqualsDenseAdamWhenEveryRowHasAGradient) {
   std::mt19937 rng(3);
   const size_t n = kWidth * kRows;
   std::vector<double> lazy = random_vector(n, rng, 1.0), dense = lazy;
-  auto lazy_state = zero_state(n), dense_state = zero_state(n);
+  auto lazy_state = zero_state(n);
+  auto dense_state = zero_ref_state(n);
   std::vector<int> steps;
   for (int it = 0; it < 20; ++it) {
     const auto g = random_vector(n, rng, 0.3);
@@ -56,7 +78,7 @@ TEST(LazyRowAdam, RowsWithoutAGradientStayAndAVisitMovesByTheRate) {
     lazy_row_adam_step(v, g, kWidth, state, steps, lr);
   }
   const std::vector<double> before = v;
-  const ref::AdamStateD state_before = state;
+  const train::HostAdamState state_before = state;
   std::vector<double> g(n, 0.0);
   for (int c = 0; c < kWidth; ++c) g[2 * kWidth + c] = c % 2 ? -1e-6 : 3e4;  // any magnitude
   lazy_row_adam_step(v, g, kWidth, state, steps, lr);
@@ -95,7 +117,7 @@ TEST(SharedOffsetAdam, EveryRowMovesByOneAdamStepOfTheSummedGradient) {
   auto state = zero_state(kWidth);
   // The reference: the offset s as its own Adam parameter, stepped on Σ_rows dL/d(row).
   std::vector<double> offset(kWidth, 0.0);
-  auto offset_state = zero_state(kWidth);
+  auto offset_state = zero_ref_state(kWidth);
   for (int it = 0; it < 12; ++it) {
     std::vector<double> g(n, 0.0);
     const int row = it % kRows;  // one sampled frame per iteration, as stage 1 does

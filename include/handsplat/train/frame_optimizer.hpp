@@ -10,19 +10,29 @@
 
 #include <vector>
 
-#include "handsplat/ref/optim/adam.hpp"
-
 namespace handsplat::train {
 
+// Moments and step count of a host Adam over a vector of doubles (the per-frame track, the joint
+// stage's pose columns): small enough that a device round trip would cost more than the step.
+struct HostAdamState {
+  std::vector<double> m, v;  // sized like the parameters
+  int step = 0;              // steps taken so far
+};
+
+// One dense step, PyTorch's bias-corrected form as kernels/optim/adam.cl takes it on the device:
+// t = step + 1, m ← β1 m + (1 − β1) g, v ← β2 v + (1 − β2) g², p ← p − lr/(1 − β1^t) · m / (√v / √(1 − β2^t) + ε),
+// β1 0.9, β2 0.999, ε 1e-15. tests/train/test_frame_optimizer.cpp holds it to ref::adam_step.
+void dense_adam_step(std::vector<double>& params, const std::vector<double>& grads, HostAdamState& state, double lr);
+
 // values, grads: [rows, width]; state.m, state.v sized like values; row_steps grows to rows (zeros).
-// A row is visited when any of its gradients is non-zero. β1 0.9, β2 0.999, ε 1e-15 as ref::adam_step.
+// A row is visited when any of its gradients is non-zero. β1, β2 and ε as dense_adam_step.
 void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                        ref::AdamStateD& state, std::vector<int>& row_steps, double lr);
+                        HostAdamState& state, std::vector<int>& row_steps, double lr);
 
 // The shared correction s of a track whose rows are r_t + s: dL/ds is the sum of the rows' gradients,
 // one Adam step (state sized `width`) gives Δs, and Δs is added to every row, so `values` stays the
 // effective per-frame parameters that everything downstream reads.
 void shared_offset_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                             ref::AdamStateD& state, double lr);
+                             HostAdamState& state, double lr);
 
 }  // namespace handsplat::train
