@@ -6,7 +6,7 @@
 
 #include "bench_support.hpp"
 #include "handsplat/ops/agent/agent_ops.hpp"
-#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 
 namespace handsplat::bench {
 namespace {
@@ -56,10 +56,10 @@ struct AgentBench {
     v_quats = ocl::DeviceBuffer<float>(ctx, q, random_f(rng, n * 4, -1, 1));
     std::vector<double> Ad;
     for (int k = 0; k < 16; ++k) {
-      const auto a = ref::rigid_transform(Eigen::Vector3d::Random(), Eigen::Vector3d::Random() * 0.1, 1.0);
+      const auto a = models::rigid_transform(Eigen::Vector3d::Random(), Eigen::Vector3d::Random() * 0.1, 1.0);
       Ad.insert(Ad.end(), a.begin(), a.end());
     }
-    const auto Qd = ref::joint_quats(16, Ad);
+    const auto Qd = models::joint_quats(16, Ad);
     A.assign(Ad.begin(), Ad.end());
     Q.assign(Qd.begin(), Qd.end());
     const int F = 3 * C;

@@ -8,6 +8,7 @@
 #include "bench_support.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ops/nn/layers.hpp"
+#include "handsplat/ref/nn/vgg.hpp"
 
 namespace handsplat::bench {
 namespace {
@@ -36,7 +37,7 @@ void BM_Conv3x3(benchmark::State& state) {
   o.conv_co = static_cast<int>(state.range(3));
   const bool backward = state.range(4) != 0;
   ops::nn::NnLayers layers(ctx, o);
-  ref::nn::ConvParams p;
+  vgg::ConvParams p;
   p.cin = cin;
   p.cout = cout;
   p.weight = random_floats(static_cast<size_t>(cin) * cout * 9, 1, -0.1f, 0.1f);
@@ -86,7 +87,7 @@ void BM_LpipsForwardBackward(benchmark::State& state) {
   auto& ctx = context();
   auto q = ctx.make_queue();
   const int s = smoke() ? 16 : static_cast<int>(state.range(0));
-  ref::nn::VggConfig cfg = ref::nn::VggConfig::vgg16();
+  vgg::VggConfig cfg = vgg::VggConfig::vgg16();
   if (smoke()) cfg.blocks = {{4, 4}, {8, 8}, {8, 8, 8}, {8, 8, 8}, {8, 8, 8}};
   ops::nn::NnOptions o;
   o.conv_co = static_cast<int>(state.range(1));

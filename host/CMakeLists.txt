@@ -9,7 +9,7 @@ function(handsplat_register_library target)
   set_property(GLOBAL APPEND PROPERTY HANDSPLAT_LIBRARIES ${target})
 endfunction()
 
-foreach(area IN ITEMS cl ref io models ops eval train selftest batch view)
+foreach(area IN ITEMS cl vgg ref io models ops eval train selftest batch view)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})
   endif()

@@ -46,7 +46,7 @@ std::string lpips_conv_file(int block, int conv, const char* part) {
 }
 std::string lpips_lin_file(int block) { return fmt::format("lin{}.npy", block); }
 
-ref::nn::LpipsWeights load_lpips_weights(const fs::path& dir) {
+vgg::LpipsWeights load_lpips_weights(const fs::path& dir) {
   const fs::path header = dir / kLpipsHeader;
   std::ifstream f(header);
   if (!f) throw std::runtime_error(fmt::format("{}: cannot open", header.string()));
@@ -64,7 +64,7 @@ ref::nn::LpipsWeights load_lpips_weights(const fs::path& dir) {
   if (!j.contains("blocks") || !j["blocks"].is_array() || j["blocks"].empty())
     fail(header, "blocks", "expected a non-empty array of arrays of channel counts");
 
-  ref::nn::LpipsWeights w;
+  vgg::LpipsWeights w;
   for (size_t b = 0; b < j["blocks"].size(); ++b) {
     const json& blk = j["blocks"][b];
     const std::string field = fmt::format("blocks[{}]", b);
@@ -82,7 +82,7 @@ ref::nn::LpipsWeights load_lpips_weights(const fs::path& dir) {
   int cin = w.config.in_channels;
   for (size_t b = 0; b < w.config.blocks.size(); ++b) {
     for (size_t k = 0; k < w.config.blocks[b].size(); ++k) {
-      ref::nn::ConvParams p;
+      vgg::ConvParams p;
       p.cin = cin;
       p.cout = w.config.blocks[b][k];
       p.weight =
@@ -103,7 +103,7 @@ ref::nn::LpipsWeights load_lpips_weights(const fs::path& dir) {
   return w;
 }
 
-void save_lpips_weights(const fs::path& dir, const ref::nn::LpipsWeights& w) {
+void save_lpips_weights(const fs::path& dir, const vgg::LpipsWeights& w) {
   w.validate();
   fs::create_directories(dir);
   size_t k = 0;

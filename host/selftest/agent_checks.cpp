@@ -10,6 +10,7 @@
 #include "checks.hpp"
 #include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/ops/optim/adam.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 
@@ -30,10 +31,10 @@ void pose_case(CheckContext& c, int K, size_t n, unsigned seed) {
   std::vector<double> Ad;
   for (int k = 0; k < K; ++k) {
     const Eigen::Vector3d phi(2 * u(rng), 2 * u(rng), 2 * u(rng)), t(0.3 * u(rng), 0.3 * u(rng), 0.3 * u(rng));
-    const auto a = ref::rigid_transform(phi, t, scale);
+    const auto a = models::rigid_transform(phi, t, scale);
     Ad.insert(Ad.end(), a.begin(), a.end());
   }
-  const auto Qd = ref::joint_quats(K, Ad);
+  const auto Qd = models::joint_quats(K, Ad);
   const std::vector<float> A(Ad.begin(), Ad.end()), Q(Qd.begin(), Qd.end());
   const auto x = random_f(rng, n * 3, -0.1f, 0.1f), q = random_f(rng, n * 4, -1.f, 1.f);
   const auto s = random_f(rng, n * 3, 0.001f, 0.01f);

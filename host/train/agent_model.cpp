@@ -7,7 +7,7 @@
 
 #include <stdexcept>
 
-#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 
 namespace handsplat::train {
 
@@ -72,7 +72,7 @@ AgentModel::AgentModel(ocl::Context& ctx, ocl::Queue& q, const AgentSpec& spec)
 std::vector<double> AgentModel::transforms(int t, models::HandJacobians* jac) const {
   const double* r = track.row(t);
   if (!is_hand()) {
-    const auto A = ref::rigid_transform({r[0], r[1], r[2]}, {r[3], r[4], r[5]}, spec_->object_scale);
+    const auto A = models::rigid_transform({r[0], r[1], r[2]}, {r[3], r[4], r[5]}, spec_->object_scale);
     return {A.begin(), A.end()};
   }
   const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(r));
@@ -88,7 +88,7 @@ std::vector<double> AgentModel::frame_gradient(int t, const std::vector<double>&
     std::array<double, 12> vA{};
     std::copy(v_transforms.begin(), v_transforms.begin() + 12, vA.begin());
     Eigen::Vector3d v_phi, v_gamma;
-    ref::rigid_transform_vjp({r[0], r[1], r[2]}, spec_->object_scale, vA, v_phi, v_gamma);
+    models::rigid_transform_vjp({r[0], r[1], r[2]}, spec_->object_scale, vA, v_phi, v_gamma);
     return {v_phi[0], v_phi[1], v_phi[2], v_gamma[0], v_gamma[1], v_gamma[2]};
   }
   if (!jac) throw std::logic_error("AgentModel::frame_gradient: a hand needs the Jacobians of transforms()");

@@ -27,7 +27,7 @@ ops::MaskLossOptions options_of(const LossWeights& w) {
 
 }  // namespace
 
-ImageTerms::ImageTerms(ocl::Context& ctx, ocl::Queue& q, ImageComparison comparison, const ref::nn::LpipsWeights* lpips)
+ImageTerms::ImageTerms(ocl::Context& ctx, ocl::Queue& q, ImageComparison comparison, const vgg::LpipsWeights* lpips)
     : ctx_(ctx), cmp_(std::move(comparison)), ssim_(ctx), mask_(ctx, options_of(cmp_.weights)) {
   if (lpips && cmp_.weights.vgg > 0) lpips_.emplace(ctx, q, *lpips);
 }

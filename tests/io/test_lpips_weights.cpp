@@ -10,6 +10,7 @@
 
 #include "handsplat/io/lpips_weights.hpp"
 #include "handsplat/io/npy.hpp"
+#include "handsplat/ref/nn/vgg.hpp"
 
 namespace handsplat {
 namespace {
@@ -17,8 +18,8 @@ namespace {
 namespace fs = std::filesystem;
 namespace rn = ref::nn;
 
-rn::VggConfig small() {
-  rn::VggConfig c;
+vgg::VggConfig small() {
+  vgg::VggConfig c;
   c.blocks = {{2, 3}, {4}, {2, 2}};
   return c;
 }
@@ -42,12 +43,12 @@ void write_text(const fs::path& p, const std::string& s) { std::ofstream(p) << s
 
 TEST(LpipsWeights, RoundTrip) {
   const fs::path d = fresh_dir("rt");
-  const rn::LpipsWeights w = rn::random_lpips_weights(small(), 4);
+  const vgg::LpipsWeights w = rn::random_lpips_weights(small(), 4);
   io::save_lpips_weights(d, w);
   EXPECT_TRUE(fs::exists(d / "conv1_2.weight.npy"));
   EXPECT_TRUE(fs::exists(d / "conv3_2.bias.npy"));
   EXPECT_TRUE(fs::exists(d / "lin2.npy"));
-  const rn::LpipsWeights r = io::load_lpips_weights(d);
+  const vgg::LpipsWeights r = io::load_lpips_weights(d);
   EXPECT_EQ(r.config.blocks, w.config.blocks);
   ASSERT_EQ(r.convs.size(), w.convs.size());
   for (size_t k = 0; k < w.convs.size(); ++k) {
@@ -86,7 +87,7 @@ TEST(LpipsWeights, MissingFolderDisablesWithOneWarning) {
 
 TEST(LpipsWeights, ErrorsNameFileFieldAndExpectation) {
   const fs::path d = fresh_dir("err");
-  const rn::LpipsWeights w = rn::random_lpips_weights(small(), 2);
+  const vgg::LpipsWeights w = rn::random_lpips_weights(small(), 2);
   io::save_lpips_weights(d, w);
 
   // A weight of the wrong shape.
@@ -169,7 +170,7 @@ TEST(LpipsWeights, ConverterWritesWhatTheLoaderReads) {
                           " --out " + (d / "out").string() + " > " + (d / "log.txt").string() + " 2>&1";
   ASSERT_EQ(std::system(run.c_str()), 0);
 
-  const rn::LpipsWeights w = io::load_lpips_weights(d / "out");
+  const vgg::LpipsWeights w = io::load_lpips_weights(d / "out");
   const std::vector<std::vector<int>> want = {{3, 4}, {5, 5}, {6, 6, 6}, {4, 4, 4}, {3, 3, 3}};
   EXPECT_EQ(w.config.blocks, want);
   ASSERT_EQ(w.convs.size(), 13u);

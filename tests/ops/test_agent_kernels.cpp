@@ -11,9 +11,11 @@
 #include "handsplat/ref/tolerances.hpp"
 #include "handsplat/models/hand_model.hpp"
 #include "handsplat/ops/agent/agent_ops.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "models/hand_test_util.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/finite_diff.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -207,10 +209,10 @@ PoseCase random_pose(int K, size_t n, unsigned seed) {
   Vec A;
   for (int k = 0; k < K; ++k) {
     const Eigen::Vector3d phi = Eigen::Vector3d::Random() * 2.0, t = Eigen::Vector3d::Random() * 0.3;
-    const auto a = ref::rigid_transform(phi, t, c.scale);
+    const auto a = models::rigid_transform(phi, t, c.scale);
     A.insert(A.end(), a.begin(), a.end());
   }
-  const auto Q = ref::joint_quats(K, A);
+  const auto Q = models::joint_quats(K, A);
   c.A.assign(A.begin(), A.end());
   c.Q.assign(Q.begin(), Q.end());
   c.x = random_f(rng, n * 3, -0.1f, 0.1f);
@@ -289,7 +291,7 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
     return Vec(o.transforms.data(), o.transforms.data() + 16 * 12);
   };
   const Vec A = transforms_of(p);
-  const Vec Q = ref::joint_quats(16, A);
+  const Vec Q = models::joint_quats(16, A);
   const std::vector<float> Af(A.begin(), A.end()), Qf(Q.begin(), Q.end());
   auto dx = up(x), dq = up(qg), ds = up(s), dw = up(w);
   ocl::DeviceBuffer<float> means, quats, scales;
@@ -304,7 +306,7 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   ops::PoseGradBuffers g;
   pose.backward(queue_, 16, 1.f, dx, dq, dw, n, dvm, dvq, dvs, g);
   Vec vA(g.A.begin(), g.A.end());
-  ref::fold_quat_grads(16, A, Q, Vec(g.Q.begin(), g.Q.end()), vA);
+  models::fold_quat_grads(16, A, Q, Vec(g.Q.begin(), g.Q.end()), vA);
   Eigen::Matrix<double, 16, 12, Eigen::RowMajor> gA;
   for (int i = 0; i < 16 * 12; ++i) gA.data()[i] = vA[i];
   const auto grad = jac.vjp(Eigen::Matrix<double, 21, 3, Eigen::RowMajor>::Zero(), gA);
@@ -312,21 +314,23 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   auto loss = [&](const Eigen::Matrix<double, models::kNumParams, 1>& v) {
     const auto pp = models::HandParams::from_vector(v);
     const Vec Ap = transforms_of(pp);
-    Vec Qp = ref::joint_quats(16, Ap);
+    Vec Qp = models::joint_quats(16, Ap);
     const auto o = ref::pose_forward(16, Ap, Qp, 1.0, to_d(x), to_d(qg), to_d(s), to_d(w));
     double L = 0;
     for (size_t i = 0; i < n * 3; ++i) L += vm[i] * o.means[i];
     for (size_t i = 0; i < n * 4; ++i) L += vq[i] * o.quats[i];
     return L;
   };
-  auto v0 = p.to_vector();
-  for (int i = 0; i < models::kNumParams; ++i) {
-    auto vp = v0, vmn = v0;
-    vp[i] += 1e-6;
-    vmn[i] -= 1e-6;
-    const double fd = (loss(vp) - loss(vmn)) / 2e-6;
-    EXPECT_NEAR(grad[i], fd, 2e-3 * (1 + std::abs(fd))) << "param " << i;
-  }
+  // The pose kernel's dL/dA, dL/dQ are float32 sums over the Gaussians of each joint; chained in double
+  // through the fold and the hand's Jacobian, they meet the double reference's central differences
+  // (step 1e-6) up to that float rounding, amplified by the Jacobian: kFloatPoseChain.
+  const test::FdBound kFloatPoseChain{1e-6, 2e-3, 2e-3};
+  const auto v0 = p.to_vector();
+  Vec x0(models::kNumParams), analytic(models::kNumParams);
+  for (int i = 0; i < models::kNumParams; ++i) x0[i] = v0[i], analytic[i] = grad[i];
+  test::expect_matches_finite_differences(
+      [&](const Vec& x) { return loss(Eigen::Matrix<double, models::kNumParams, 1>::Map(x.data())); }, x0, analytic,
+      kFloatPoseChain, "dL/d hand parameter");
 }
 
 TEST_F(AgentKernels, HeadsMatchReference) {

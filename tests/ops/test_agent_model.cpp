@@ -7,19 +7,18 @@
 #include <random>
 
 #include "handsplat/ops/agent/agent.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::test {
 namespace {
 
 using Vec = std::vector<double>;
 
-double dotd(const Vec& a, const Vec& b) {
-  double s = 0;
-  for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
-  return s;
-}
+double dotd(const Vec& a, const Vec& b) { return dot(a, b); }
 
 struct Tiny {
   int n = 20, K = 16, R = 4, C = 2;
@@ -67,7 +66,7 @@ Tiny make_tiny(unsigned seed) {
 Vec transforms_of(const std::vector<Eigen::Vector3d>& phi, const std::vector<Eigen::Vector3d>& gamma) {
   Vec A;
   for (size_t k = 0; k < phi.size(); ++k) {
-    const auto a = ref::rigid_transform(phi[k], gamma[k], 1.0);
+    const auto a = models::rigid_transform(phi[k], gamma[k], 1.0);
     A.insert(A.end(), a.begin(), a.end());
   }
   return A;
@@ -120,7 +119,7 @@ RefOut reference(const Tiny& t, const Params& p) {
       }
     }
   }
-  const auto o = ref::pose_forward(t.K, A, ref::joint_quats(t.K, A), 1.0, x, q, sc, w);
+  const auto o = ref::pose_forward(t.K, A, models::joint_quats(t.K, A), 1.0, x, q, sc, w);
   return {o.means, o.quats, ref::sigmoid_forward(craw), o.scales};
 }
 
@@ -177,19 +176,19 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
     const auto o = reference(t, pp);
     return dotd(t.vm, o.means) + dotd(t.vq, o.quats) + dotd(t.vc, o.colors) + dotd(t.vs, o.scales);
   };
-  const double h = 1e-6;
+  // The device gradients are float32 through triplane sampling, two GELU layers per head and the
+  // 16-joint blend; against the double reference's central differences (step 1e-6, truncation ~1e-12)
+  // what is left is float rounding, amplified through the chain: kFloatChain, absolute plus relative.
+  const test::FdBound kFloatChain{1e-6, 2e-3, 2e-3};
   auto check = [&](Vec& field, const std::vector<float>& grad, const std::string& what) {
-    ASSERT_EQ(field.size(), grad.size()) << what;
-    for (size_t i = 0; i < field.size(); ++i) {
-      const double x0 = field[i];
-      field[i] = x0 + h;
-      const double fp = loss(p);
-      field[i] = x0 - h;
-      const double fm = loss(p);
-      field[i] = x0;
-      const double fd = (fp - fm) / (2 * h);
-      EXPECT_NEAR(grad[i], fd, 2e-3 * (1 + std::abs(fd))) << what << "[" << i << "]";
-    }
+    const Vec keep = field;
+    auto f = [&](const Vec& x) {
+      field = x;
+      const double l = loss(p);
+      field = keep;
+      return l;
+    };
+    test::expect_matches_finite_differences(f, keep, Vec(grad.begin(), grad.end()), kFloatChain, what);
   };
   check(p.planes, g.planes.read(queue_), "planes");
   check(p.mu, g.means.read(queue_), "means");
@@ -208,21 +207,19 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
     std::array<double, 12> vA{};
     std::copy(g.transforms.begin() + 12 * k, g.transforms.begin() + 12 * (k + 1), vA.begin());
     Eigen::Vector3d vphi, vgamma;
-    ref::rigid_transform_vjp(p.phi[k], 1.0, vA, vphi, vgamma);
-    for (int c = 0; c < 3; ++c) {
-      for (int which = 0; which < 2; ++which) {
-        double& x = which ? p.gamma[k][c] : p.phi[k][c];
-        const double x0 = x;
-        x = x0 + h;
-        const double fp = loss(p);
-        x = x0 - h;
-        const double fm = loss(p);
-        x = x0;
-        const double fd = (fp - fm) / (2 * h);
-        EXPECT_NEAR(which ? vgamma[c] : vphi[c], fd, 2e-3 * (1 + std::abs(fd)))
-            << (which ? "gamma" : "phi") << " joint " << k;
-      }
-    }
+    models::rigid_transform_vjp(p.phi[k], 1.0, vA, vphi, vgamma);
+    auto f = [&](const Vec& x) {
+      const Eigen::Vector3d keep_phi = p.phi[k], keep_gamma = p.gamma[k];
+      p.phi[k] = {x[0], x[1], x[2]};
+      p.gamma[k] = {x[3], x[4], x[5]};
+      const double l = loss(p);
+      p.phi[k] = keep_phi;
+      p.gamma[k] = keep_gamma;
+      return l;
+    };
+    const Vec x0 = {p.phi[k][0], p.phi[k][1], p.phi[k][2], p.gamma[k][0], p.gamma[k][1], p.gamma[k][2]};
+    test::expect_matches_finite_differences(f, x0, {vphi[0], vphi[1], vphi[2], vgamma[0], vgamma[1], vgamma[2]},
+                                            kFloatChain, "phi, gamma of joint " + std::to_string(k));
   }
 }
 
@@ -236,11 +233,11 @@ TEST_F(AgentModel, ObjectAgentIsRigidlyPlacedAndStartsGrey) {
   ops::Agent agent(ctx_, queue_, t.init, t.cfg);
   EXPECT_EQ(agent.joints(), 1);
   const Eigen::Vector3d phi(0.3, -0.2, 1.1), gamma(0.1, 0.2, 0.6);
-  const auto a = ref::rigid_transform(phi, gamma, 1.5);
+  const auto a = models::rigid_transform(phi, gamma, 1.5);
   ops::DeviceGaussians out;
   agent.forward(queue_, Vec(a.begin(), a.end()), out);
   const auto m = out.means.read(queue_), c = out.colors.read(queue_), s = out.scales.read(queue_);
-  const Eigen::Matrix3d R = ref::rodrigues_d(phi);
+  const Eigen::Matrix3d R = models::rodrigues_d(phi);
   for (int i = 0; i < t.n; ++i) {
     const Eigen::Vector3d x(t.init.means[i * 3], t.init.means[i * 3 + 1], t.init.means[i * 3 + 2]);
     const Eigen::Vector3d want = 1.5 * R * x + gamma;

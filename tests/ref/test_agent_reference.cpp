@@ -1,6 +1,7 @@
 // The agent references (host/ref/agent/agent_ref.cpp) against hand-computed values and their vjps against
 // central finite differences of a random linear loss: triplane sampling, dense layers with GELU, sigmoid and
-// softmax heads, posing, the quaternion fold into A_k and the rigid placement chain.
+// softmax heads and posing. The quaternion fold into A_k and the rigid placement chain are
+// models/pose_transforms.hpp, checked in tests/models/test_pose_transforms.cpp.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -9,6 +10,8 @@
 #include <random>
 
 #include "handsplat/ref/agent/agent_ref.hpp"
+#include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::ref {
 namespace {
@@ -16,32 +19,15 @@ namespace {
 using Vec = std::vector<double>;
 
 Vec random_vec(std::mt19937& rng, size_t n, double lo = -1, double hi = 1) {
-  std::uniform_real_distribution<double> u(lo, hi);
-  Vec v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
+  return test::uniform_vector<double>(rng, n, lo, hi);
 }
+using test::dot;
 
-double dot(const Vec& a, const Vec& b) {
-  double s = 0;
-  for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
-  return s;
-}
-
-// Central differences of f at x against the analytic gradient g.
-void expect_fd(const std::function<double(const Vec&)>& f, Vec x, const Vec& g, const std::string& what,
-               double h = 1e-6, double tol = 1e-6) {
-  ASSERT_EQ(x.size(), g.size()) << what;
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double x0 = x[i];
-    x[i] = x0 + h;
-    const double fp = f(x);
-    x[i] = x0 - h;
-    const double fm = f(x);
-    x[i] = x0;
-    const double fd = (fp - fm) / (2 * h);
-    EXPECT_NEAR(g[i], fd, tol * (1 + std::abs(fd))) << what << "[" << i << "]";
-  }
+// The vjps here are exact up to rounding: step 1e-6 leaves truncation ~1e-12 and rounding ~1e-10 on
+// O(1) losses, so 1e-6 relative plus absolute has room without hiding a wrong term.
+void expect_fd(const test::ScalarFn& f, const Vec& x, const Vec& g, const std::string& what, double h = 1e-6,
+               double tol = 1e-6) {
+  test::expect_matches_finite_differences(f, x, g, {h, tol, tol}, what);
 }
 
 TEST(AgentReference, TriplaneHandValues) {
@@ -147,46 +133,6 @@ TEST(AgentReference, IdentityPoseIsIdentity) {
   const auto o = pose_forward(1, A, Q, 1.0, {0.1, 0.2, 0.3}, {0.5, 0.5, 0.5, 0.5}, {1, 2, 3}, {1});
   EXPECT_EQ(o.means, (Vec{0.1, 0.2, 0.3}));
   EXPECT_EQ(o.quats, (Vec{0.5, 0.5, 0.5, 0.5}));
-}
-
-TEST(AgentReference, RotationToQuatRoundTrips) {
-  std::mt19937 rng(7);
-  for (int t = 0; t < 20; ++t) {
-    Eigen::Vector3d phi = Eigen::Vector3d::Random() * 3.0;
-    if (t == 0) phi = {M_PI, 0, 0};  // 180°: the trace branch would divide by ~0
-    const Eigen::Matrix3d R = rodrigues_d(phi);
-    const Eigen::Vector4d q = rotation_to_quat(R);
-    const Eigen::Matrix3d R2 = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).toRotationMatrix();
-    EXPECT_LT((R - R2).norm(), 1e-12);
-    EXPECT_GE(q[0], 0.0);
-  }
-}
-
-// L(φ, γ) = c·Q(A(φ)) + d·A(φ, γ): the fold of dL/dQ into dL/dA, then the rigid chain, against FD in φ.
-TEST(AgentReference, QuatFoldAndRigidChainMatchFiniteDifferences) {
-  std::mt19937 rng(8);
-  const Vec c = random_vec(rng, 4), d = random_vec(rng, 12);
-  const double s = 0.8;
-  const Eigen::Vector3d gamma(0.1, -0.2, 0.5);
-  auto loss = [&](const Vec& p) {
-    const Eigen::Vector3d phi(p[0], p[1], p[2]), gm(p[3], p[4], p[5]);
-    const auto a = rigid_transform(phi, gm, s);
-    const Vec A(a.begin(), a.end());
-    return dot(c, joint_quats(1, A)) + dot(d, A);
-  };
-  for (const Vec& p0 : {Vec{0.3, -1.1, 0.7, 0.1, -0.2, 0.5}, Vec{2.9, 0.2, -0.4, 0.1, -0.2, 0.5}}) {
-    const Eigen::Vector3d phi(p0[0], p0[1], p0[2]);
-    const auto a = rigid_transform(phi, gamma, s);
-    const Vec A(a.begin(), a.end());
-    const Vec Q = joint_quats(1, A);
-    Vec vA = d;
-    fold_quat_grads(1, A, Q, c, vA);
-    std::array<double, 12> va{};
-    std::copy(vA.begin(), vA.end(), va.begin());
-    Eigen::Vector3d vphi, vgamma;
-    rigid_transform_vjp(phi, s, va, vphi, vgamma);
-    expect_fd(loss, p0, {vphi[0], vphi[1], vphi[2], vgamma[0], vgamma[1], vgamma[2]}, "rigid chain");
-  }
 }
 
 }  // namespace

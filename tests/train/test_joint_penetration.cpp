@@ -12,7 +12,7 @@
 #include "handsplat/models/hand_model.hpp"
 #include "handsplat/models/synth/generator.hpp"
 #include "handsplat/ops/loss/penetration_loss.hpp"
-#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/reconstruct.hpp"
 #include "support/synthetic.hpp"
@@ -40,7 +40,7 @@ Depth depth_of(const io::Sequence& seq, const ops::SdfGrid& sdf, const std::vect
   for (int t = 0; t < seq.num_frames(); ++t) {
     ops::PenetrationInput in;
     in.scale = scale;
-    in.rotation = ref::rodrigues_d({object[t * 6], object[t * 6 + 1], object[t * 6 + 2]});
+    in.rotation = models::rodrigues_d({object[t * 6], object[t * 6 + 1], object[t * 6 + 2]});
     in.translation = {object[t * 6 + 3], object[t * 6 + 4], object[t * 6 + 5]};
     for (auto [side, track] : {std::pair{io::Agent::kRight, &right}, {io::Agent::kLeft, &left}}) {
       const auto p =

@@ -10,7 +10,7 @@
 #include <random>
 #include <stdexcept>
 
-#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 
 namespace handsplat::ops {
 namespace {
@@ -117,7 +117,7 @@ void Agent::forward(ocl::Queue& q, const std::vector<double>& transforms, Device
     throw std::invalid_argument(
         fmt::format("Agent::forward: {} transform floats, expected K*12 = {}", transforms.size(), K_ * 12));
   Ad_ = transforms;
-  Qd_ = ref::joint_quats(K_, Ad_);
+  Qd_ = models::joint_quats(K_, Ad_);
   A_.assign(Ad_.begin(), Ad_.end());
   // An object's block is s R: its Gaussians grow by s too (s = cbrt det; hands' blocks are rotations).
   scale_ = 1.f;
@@ -201,7 +201,7 @@ void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g,
   ocl::guarded([&] { q.get().enqueueCopyBuffer(pg.x.get(), g.means.get(), 0, 0, n_ * 3 * sizeof(float)); });
   axpy(q, n_ * 3, v_means_tri_, g.means);
   g.transforms.assign(pg.A.begin(), pg.A.end());
-  ref::fold_quat_grads(K_, Ad_, Qd_, std::vector<double>(pg.Q.begin(), pg.Q.end()), g.transforms);
+  models::fold_quat_grads(K_, Ad_, Qd_, std::vector<double>(pg.Q.begin(), pg.Q.end()), g.transforms);
 }
 
 }  // namespace handsplat::ops

@@ -17,7 +17,7 @@ ocl::DeviceBuffer<float> upload(ocl::Context& ctx, ocl::Queue& q, const std::vec
 }
 }  // namespace
 
-Lpips::Lpips(ocl::Context& ctx, ocl::Queue& q, const ref::nn::LpipsWeights& weights, const nn::NnOptions& options)
+Lpips::Lpips(ocl::Context& ctx, ocl::Queue& q, const vgg::LpipsWeights& weights, const nn::NnOptions& options)
     : ctx_(ctx), layers_(ctx, options), config_(weights.config) {
   weights.validate();
   for (const auto& p : weights.convs) convs_.push_back(layers_.upload_conv(q, p));
@@ -30,8 +30,8 @@ Lpips::Lpips(ocl::Context& ctx, ocl::Queue& q, const ref::nn::LpipsWeights& weig
   std::vector<float> fs(3), fb(3), bs(3), z(3, 0.f);
   for (int c = 0; c < 3; ++c) {
     // (2x - 1 - shift) / scale as x * a + b.
-    fs[c] = static_cast<float>(2.0 / ref::nn::kLpipsScale[c]);
-    fb[c] = static_cast<float>((-1.0 - ref::nn::kLpipsShift[c]) / ref::nn::kLpipsScale[c]);
+    fs[c] = static_cast<float>(2.0 / vgg::kLpipsScale[c]);
+    fb[c] = static_cast<float>((-1.0 - vgg::kLpipsShift[c]) / vgg::kLpipsScale[c]);
     bs[c] = fs[c];
   }
   fwd_scale_ = upload(ctx, q, fs);
@@ -43,7 +43,7 @@ Lpips::Lpips(ocl::Context& ctx, ocl::Queue& q, const ref::nn::LpipsWeights& weig
   layer_bwd_ = ocl::Kernel(prog, "lpips_layer_backward");
 }
 
-double Lpips::trunk_flops(const ref::nn::VggConfig& config, int h, int w) {
+double Lpips::trunk_flops(const vgg::VggConfig& config, int h, int w) {
   double flops = 0.0;
   int cin = config.in_channels;
   for (size_t l = 0; l < config.blocks.size(); ++l) {

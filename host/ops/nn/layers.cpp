@@ -22,7 +22,7 @@ void require_dims(const char* op, int c, int h, int w) {
 // Packs weight [cout, cin, 3, 3] into [cout_pad/co, cin, 9, co] with zero padding, so a work-item
 // loads the co weights of one (input channel, tap) as one vector. flip_transpose packs instead the
 // weights of the input-gradient convolution: w'[ci, co, ky, kx] = w[co, ci, 2-ky, 2-kx].
-std::vector<float> pack(const ref::nn::ConvParams& p, int co_tile, bool flip_transpose) {
+std::vector<float> pack(const vgg::ConvParams& p, int co_tile, bool flip_transpose) {
   const int out_c = flip_transpose ? p.cin : p.cout, in_c = flip_transpose ? p.cout : p.cin;
   const int out_pad = static_cast<int>(ocl::round_up(out_c, co_tile));
   std::vector<float> packed(static_cast<size_t>(out_pad) * in_c * 9, 0.f);
@@ -53,7 +53,7 @@ NnLayers::NnLayers(ocl::Context& ctx, const NnOptions& options) : ctx_(ctx), opt
   pool_bwd_ = ocl::Kernel(mp, "maxpool2x2_backward");
 }
 
-DeviceConv NnLayers::upload_conv(ocl::Queue& q, const ref::nn::ConvParams& p) const {
+DeviceConv NnLayers::upload_conv(ocl::Queue& q, const vgg::ConvParams& p) const {
   require("conv weight", p.weight.size(), static_cast<size_t>(p.cout) * p.cin * 9);
   require("conv bias", p.bias.size(), static_cast<size_t>(p.cout));
   const int co = options_.conv_co;

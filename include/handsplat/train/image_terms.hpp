@@ -46,7 +46,7 @@ struct ImageTermValues {
 class ImageTerms {
  public:
   // lpips: the converted VGG weights, or null (the term is then off, as when its weight is 0).
-  ImageTerms(ocl::Context& ctx, ocl::Queue& q, ImageComparison comparison, const ref::nn::LpipsWeights* lpips);
+  ImageTerms(ocl::Context& ctx, ocl::Queue& q, ImageComparison comparison, const vgg::LpipsWeights* lpips);
 
   const ImageComparison& comparison() const { return cmp_; }
   // The colour behind render and target: black, or for "random" a uniform colour from the run's

@@ -18,7 +18,7 @@
 #include "handsplat/cl/profiler.hpp"
 #include "handsplat/io/sequence.hpp"
 #include "handsplat/ops/loss/loss_report.hpp"
-#include "handsplat/ref/nn/vgg.hpp"
+#include "handsplat/vgg/network.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/curves.hpp"
 #include "handsplat/train/targets.hpp"
@@ -52,7 +52,7 @@ struct RunShared {
   const io::Sequence* sequence = nullptr;
   const TargetImages* targets = nullptr;
   const TrainConfig* config = nullptr;
-  const ref::nn::LpipsWeights* lpips = nullptr;  // null: the VGG term is off (warned once)
+  const vgg::LpipsWeights* lpips = nullptr;  // null: the VGG term is off (warned once)
   CurveLog* curves = nullptr;
   Progress* progress = nullptr;
   const std::atomic<bool>* stop = nullptr;  // Ctrl-C

@@ -37,7 +37,7 @@ struct AgentGrads {
   ocl::DeviceBuffer<float> means;   // dL/dμ [n, 3]
   ocl::DeviceBuffer<float> planes;  // [3, R, R, C]
   std::vector<AgentLayer> appearance, deformation, geometry;
-  std::vector<double> transforms;  // dL/dA_k [K, 12] with the rotation path folded in (ref::fold_quat_grads)
+  std::vector<double> transforms;  // dL/dA_k [K, 12] with the rotation path folded in (models::fold_quat_grads)
 };
 
 class Agent {
@@ -54,7 +54,7 @@ class Agent {
   ocl::DeviceBuffer<float> planes;  // [3, R, R, C]
   std::vector<AgentLayer> appearance, deformation, geometry;
 
-  // Poses with transforms [K, 12] (hands: HandOutput::transforms; objects: ref::rigid_transform(Φ, Γ, s)).
+  // Poses with transforms [K, 12] (hands: HandOutput::transforms; objects: models::rigid_transform(Φ, Γ, s)).
   void forward(ocl::Queue& q, const std::vector<double>& transforms, DeviceGaussians& out);
   // Needs the last forward. Blocks (reads the joint gradients). v_lbs, when given, is dL/d(the LBS
   // weights of the last forward) [n, K] (e.g. from ops::LbsLoss), added to the rasterizer's path.

@@ -70,7 +70,7 @@ class Dense {
 };
 
 // Posing by K blended transforms (hands: K = 16, LBS; objects: K = 1, rigid). A [K, 12] 3x4 row-major,
-// Q [K, 4] the sign-aligned quaternions of their rotations (ref::joint_quats), scale multiplies scales.
+// Q [K, 4] the sign-aligned quaternions of their rotations (models::joint_quats), scale multiplies scales.
 struct PoseGradBuffers {
   ocl::DeviceBuffer<float> x, q, scales, w;  // [n, 3], [n, 4], [n, 3], [n, K]
   std::vector<float> A, Q;                   // [K, 12], [K, 4], on the host for the chain to (Φ, θ, β, Γ)

@@ -8,14 +8,14 @@
 
 #include "handsplat/cl/buffer.hpp"
 #include "handsplat/ops/nn/layers.hpp"
-#include "handsplat/ref/nn/vgg.hpp"
+#include "handsplat/vgg/network.hpp"
 
 namespace handsplat::ops {
 
 // One instance per host thread. Buffers grow to the largest image seen and are reused.
 class Lpips {
  public:
-  Lpips(ocl::Context& ctx, ocl::Queue& q, const ref::nn::LpipsWeights& weights, const nn::NnOptions& options = {});
+  Lpips(ocl::Context& ctx, ocl::Queue& q, const vgg::LpipsWeights& weights, const nn::NnOptions& options = {});
 
   // Runs the trunk on target ([3, h, w]) and keeps its taps; forward() compares against them, so
   // a target used for several predictions is processed once.
@@ -32,9 +32,9 @@ class Lpips {
 
   // Per-block contributions of the last forward() (sum = its result).
   const std::vector<double>& layer_losses() const { return layer_losses_; }
-  const ref::nn::VggConfig& config() const { return config_; }
+  const vgg::VggConfig& config() const { return config_; }
   // Multiply-add FLOPs of the trunk on one image of this size (convolutions only).
-  static double trunk_flops(const ref::nn::VggConfig& config, int h, int w);
+  static double trunk_flops(const vgg::VggConfig& config, int h, int w);
 
  private:
   struct Block {
@@ -50,7 +50,7 @@ class Lpips {
 
   ocl::Context& ctx_;
   nn::NnLayers layers_;
-  ref::nn::VggConfig config_;
+  vgg::VggConfig config_;
   std::vector<nn::DeviceConv> convs_;
   std::vector<Block> blocks_;
   int h_ = -1, w_ = -1, live_blocks_ = 0;  // blocks with at least one pixel

@@ -5,7 +5,7 @@
 #pragma once
 
 #include "handsplat/cl/buffer.hpp"
-#include "handsplat/ref/nn/vgg.hpp"
+#include "handsplat/vgg/network.hpp"
 
 namespace handsplat::ops::nn {
 
@@ -26,7 +26,7 @@ class NnLayers {
  public:
   explicit NnLayers(ocl::Context& ctx, const NnOptions& options = {});
 
-  DeviceConv upload_conv(ocl::Queue& q, const ref::nn::ConvParams& p) const;
+  DeviceConv upload_conv(ocl::Queue& q, const vgg::ConvParams& p) const;
 
   // out [cout, h, w] = conv(in [cin, h, w]) + bias, then max(., 0) when relu. out is resized.
   void conv3x3_forward(ocl::Queue& q, const DeviceConv& conv, const ocl::DeviceBuffer<float>& in, int h, int w,

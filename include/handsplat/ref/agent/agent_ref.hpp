@@ -47,7 +47,7 @@ void dense_vjp(const std::vector<double>& x, int n, int in, int out, const std::
 // Per Gaussian g with canonical centre x_g, rotation q_g (w, x, y, z) and weights w_gk over K joints:
 //   T_g = Σ_k w_gk A_k (3x4),  mean_g = T_g [x_g; 1],  quat_g = (Σ_k w_gk Q_k) ⊗ q_g,  scale_g = s · scale_in_g.
 // A [K, 12] row-major 3x4, Q [K, 4] the unit quaternions of A_k's rotation (sign-aligned by the caller,
-// see rotation_to_quat). Objects use K = 1, A_0 = [s R(Φ) | Γ]. quats are not normalised here.
+// see models::joint_quats). Objects use K = 1, A_0 = [s R(Φ) | Γ]. quats are not normalised here.
 struct PoseOutput {
   std::vector<double> means, quats, scales;  // [n, 3], [n, 4], [n, 3]
 };
@@ -66,16 +66,6 @@ PoseGrads pose_vjp(int K, const std::vector<double>& A, const std::vector<double
 
 // Hamilton product a ⊗ b, (w, x, y, z).
 Eigen::Vector4d quat_mul(const Eigen::Vector4d& a, const Eigen::Vector4d& b);
-// Unit quaternion of a rotation matrix (Shepperd's branch choice), with w >= 0.
-Eigen::Vector4d rotation_to_quat(const Eigen::Matrix3d& R);
-// The quaternions Q [K, 4] of the rotation blocks of A [K, 12] (orthonormalised by SVD for safety), each
-// sign-aligned with Q_0 so that blending never averages q and -q.
-std::vector<double> joint_quats(int K, const std::vector<double>& A);
-// Folds dL/dQ_k into dL/dA_k (rotation block): with Q_k moving as dQ = ½ Q ⊗ (0, ω) when R_k → R_k e^[ω]×,
-// dL/dω = ½ vec(Q̄_k ⊗ v_Q); the matrix G = R_k [½ dL/dω]× gives ⟨G, R_k [ω]×⟩ = dL/dω · ω for every ω,
-// which is all a chain through rotation-valued A_k(params) needs. Adds G into v_A in place.
-void fold_quat_grads(int K, const std::vector<double>& A, const std::vector<double>& Q, const std::vector<double>& v_Q,
-                     std::vector<double>& v_A);
 
 // ---- Heads ---------------------------------------------------------------------------------------
 // Applies the head activations: colour = sigmoid(raw), LBS weights = softmax((prior + raw) / τ) where
@@ -87,14 +77,4 @@ std::vector<double> softmax_forward(int n, int K, const std::vector<double>& raw
 void softmax_vjp(int n, int K, const std::vector<double>& raw, const std::vector<double>& prior, double tau,
                  const std::vector<double>& v_out, std::vector<double>& v_raw);
 
-}  // namespace handsplat::ref
-
-namespace handsplat::ref {
-// Rigid placement of an object (eq. 3 of the paper, with a scale): A = [s R(φ) | γ] as a [12] 3x4 block,
-// and the chain dL/dA -> (dL/dφ, dL/dγ) (Rodrigues' derivative after Gallego & Yezzi 2015). s is not
-// learned, so it gets no gradient.
-std::array<double, 12> rigid_transform(const Eigen::Vector3d& phi, const Eigen::Vector3d& gamma, double s);
-void rigid_transform_vjp(const Eigen::Vector3d& phi, double s, const std::array<double, 12>& v_A,
-                         Eigen::Vector3d& v_phi, Eigen::Vector3d& v_gamma);
-Eigen::Matrix3d rodrigues_d(const Eigen::Vector3d& r);
 }  // namespace handsplat::ref

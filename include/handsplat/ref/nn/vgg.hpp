@@ -1,5 +1,5 @@
-// The LPIPS-VGG network description (architecture as a parameter, frozen weights) and its
-// double-precision reference: conv3x3 (pad 1), ReLU, 2x2 max-pool, LPIPS layer distance, whole
+// The double-precision reference of the LPIPS-VGG network (description and weights in
+// vgg/network.hpp): conv3x3 (pad 1), ReLU, 2x2 max-pool, LPIPS layer distance, whole
 // LPIPS forward and backward. Partners: kernels/nn/*.cl, kernels/loss/lpips.cl, ops/nn/layers.hpp,
 // ops/loss/lpips.hpp (device), io/lpips_weights.hpp (file format), docs/lpips.md.
 #pragma once
@@ -7,39 +7,21 @@
 #include <cstdint>
 #include <vector>
 
+#include "handsplat/vgg/network.hpp"
+
 namespace handsplat::ref::nn {
 
-// Output channels of each 3x3 convolution, grouped in blocks. A 2x2/2 max-pool precedes every block
-// but the first; LPIPS taps the ReLU output at the end of each block.
-struct VggConfig {
-  int in_channels = 3;
-  std::vector<std::vector<int>> blocks;
-
-  static VggConfig vgg16();  // {{64,64},{128,128},{256,256,256},{512,512,512},{512,512,512}}
-  int conv_count() const;
-  void validate() const;  // throws std::invalid_argument on empty blocks or non-positive widths
-};
-
-struct ConvParams {
-  int cin = 0, cout = 0;
-  std::vector<float> weight;  // [cout, cin, 3, 3] (torch layout)
-  std::vector<float> bias;    // [cout]
-};
-
-struct LpipsWeights {
-  VggConfig config;
-  std::vector<ConvParams> convs;         // conv_count() in block order
-  std::vector<std::vector<float>> lins;  // [blocks][C of the block's tap], non-negative
-  void validate() const;                 // sizes consistent with config, finite, lins >= 0
-};
+// The network's description and weights are plain data one layer down (vgg/network.hpp); the
+// reference names them here so that its signatures read as before.
+using vgg::ConvParams;
+using vgg::kLpipsEps;
+using vgg::kLpipsScale;
+using vgg::kLpipsShift;
+using vgg::LpipsWeights;
+using vgg::VggConfig;
 
 // He-style random weights with a fixed seed, for tests and benchmarks (no pretrained weights ship).
 LpipsWeights random_lpips_weights(const VggConfig& config, uint32_t seed);
-
-// LPIPS ScalingLayer applied after mapping [0,1] to [-1,1]: x' = (2x - 1 - shift_c) / scale_c.
-inline constexpr double kLpipsShift[3] = {-0.030, -0.088, -0.188};
-inline constexpr double kLpipsScale[3] = {0.458, 0.448, 0.450};
-inline constexpr double kLpipsEps = 1e-10;  // in the channel norm: x / (sqrt(sum x^2) + eps)
 
 // All tensors planar [C, H, W], row-major.
 std::vector<double> conv3x3_forward(const std::vector<double>& in, int h, int w, const ConvParams& p, bool relu);
