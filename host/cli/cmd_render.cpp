@@ -53,7 +53,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
   copt.device = global.device;
   ocl::Context ctx(copt);
   ocl::Profiler profiler;
-  auto q = ctx.make_queue(global.profile ? &profiler : nullptr);
+  auto q = ctx.make_queue(global.timing ? &profiler : nullptr);
   ops::RasterOptions ropt;
   ropt.color = gaussians.color_mode;
   ropt.tile_height = a.tile_height;
@@ -91,7 +91,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
     io::write_gaussian_ply(a.grad_out, io::stored_gradients(ply, gaussians, grads.download(q)));
     fmt::print("wrote dL/d(stored properties) -> {}\n", a.grad_out);
   }
-  if (global.profile) fmt::print("{}", profiler.report());
+  if (global.timing) fmt::print("{}", profiler.report());
   return 0;
 }
 
@@ -116,7 +116,7 @@ void register_render(CLI::App& app, GlobalOptions& global, Action& action) {
   cmd->add_flag("--deterministic", args->deterministic,
                 "Bit-identical gradients run to run (fixed-order sums instead of atomic adds)");
   cmd->add_option("--device", global.device, "OpenCL device: P:D or part of its name")->envname("HANDSPLAT_DEVICE");
-  cmd->add_flag("--profile", global.profile, "Print device time per kernel");
+  cmd->add_flag("--timing", global.timing, "Print device time per kernel (reconstruct's --profile is a configuration)");
   cmd->callback([args, &global, &action] { action = [args, &global] { return run_render(*args, global); }; });
 }
 

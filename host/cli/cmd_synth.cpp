@@ -27,7 +27,7 @@ struct SynthArgs {
   double noise = 1.0;
   std::string models;
   int supersample = 2;
-  bool png = false;
+  std::string frame_format = "jpg";
   std::string shading = "lambert";
 };
 
@@ -59,7 +59,8 @@ void register_synth(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
   cmd->add_option("--shading", args->shading,
                   "lambert (lit, default) or flat (the albedo alone: view-independent colours fit exactly)")
       ->check(CLI::IsMember({"lambert", "flat"}));
-  cmd->add_flag("--png", args->png, "Write frames as PNG instead of JPG");
+  cmd->add_option("--frame-format", args->frame_format, "Frame images: jpg (default) or png (lossless)")
+      ->check(CLI::IsMember({"jpg", "png"}));
   cmd->callback([args, &action] {
     action = [args] {
       models::synth::SynthOptions opt;
@@ -83,7 +84,7 @@ void register_synth(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
       const auto left = models::HandModel::load(dir / "procedural_left");
       const auto out = models::synth::generate_synthetic(opt, right, left);
       io::SequenceWriteOptions wo;
-      wo.png_frames = args->png;
+      wo.png_frames = args->frame_format == "png";
       io::write_sequence(args->out, out.sequence, wo);
       fmt::print("wrote {} ({} frames, {}x{}, object {}, seed {}, noise {}, shading {})\n", args->out, opt.frames,
                  opt.width, opt.height, opt.object_mesh.empty() ? opt.object : opt.object_mesh.string(), opt.seed,

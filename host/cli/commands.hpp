@@ -12,7 +12,7 @@ namespace handsplat::cli {
 // Options every device-using command shares.
 struct GlobalOptions {
   std::string device;    // --device / HANDSPLAT_DEVICE
-  bool profile = false;  // --profile: print per-kernel device time at the end
+  bool timing = false;  // render --timing: print per-kernel device time at the end
 };
 
 // A command's action runs after parsing; it returns the process exit code.

@@ -264,7 +264,7 @@ src = {}
 for name, noise in (("data", "0.5"), ("ckpt", "1")):
     d = os.path.join(tmp, f"s_{name}")
     r = run([BINARY, "synth", "--out", d, "--frames", str(T), "--size", f"{W}x{H}", "--object", "box",
-             "--seed", str(SEED), "--noise", noise, "--png", "--models", MODELS_SRC])
+             "--seed", str(SEED), "--noise", noise, "--frame-format", "png", "--models", MODELS_SRC])
     if r.returncode != 0:
         print("convert_hold: FAILED: handsplat synth:", r.stdout, r.stderr)
         sys.exit(1)
