@@ -15,7 +15,9 @@ endfunction()
 set(HANDSPLAT_DEVICE_AREAS cl cli ops train batch)
 
 # handsplat_area_tests(<area>): every tests/<area>/test_<name>.cpp becomes the CTest `<area>.<name>`,
-# linked against the whole library. A file name listed in SLOW gets the `slow` label.
+# linked against its own layer, handsplat_<area> (which brings the layers below it), and the references
+# (handsplat_ref, the tests' oracle), nothing else: a test that includes a header of a layer above its
+# own fails to build (host/CMakeLists.txt has the order). A file name listed in SLOW gets the `slow` label.
 function(handsplat_area_tests area)
   cmake_parse_arguments(A "" "" "SLOW" ${ARGN})
   file(GLOB tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
@@ -29,7 +31,7 @@ function(handsplat_area_tests area)
     if(name IN_LIST A_SLOW)
       list(APPEND labels slow)
     endif()
-    handsplat_add_test(${area}.${name} SOURCES "${t}" LIBS handsplat LABELS "${labels}")
+    handsplat_add_test(${area}.${name} SOURCES "${t}" LIBS handsplat_${area} handsplat_ref LABELS "${labels}")
   endforeach()
 endfunction()
 

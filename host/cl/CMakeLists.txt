@@ -8,4 +8,4 @@ add_library(handsplat_cl STATIC
   queue.cpp)
 target_link_libraries(handsplat_cl PUBLIC OpenCL::OpenCL OpenCL::HeadersCpp fmt::fmt Threads::Threads
                                    PRIVATE handsplat_kernels)
-handsplat_register_library(handsplat_cl)
+handsplat_register_library(handsplat_cl cl)
