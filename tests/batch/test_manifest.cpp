@@ -7,6 +7,7 @@
 
 #include "handsplat/batch/manifest.hpp"
 #include "support/temp_dir.hpp"
+#include "support/error_of.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -16,16 +17,8 @@ using nlohmann::json;
 
 batch::Manifest parse(const json& j) { return batch::parse_manifest(j, "sets/m.json", "/data/sets"); }
 
-// The error parse(j) throws; fails the test when it throws none.
-std::string error_of(const json& j) {
-  try {
-    parse(j);
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no error for " << j.dump();
-  return {};
-}
+// The message parse(j) throws.
+std::string manifest_error(const json& j) { return error_of([&] { parse(j); }); }
 
 json valid() {
   return json::parse(R"({"format": "handsplat-manifest", "version": 1, "output": "../runs/test", "profile": "fast",
@@ -111,7 +104,7 @@ TEST(Manifest, BadInputNamesFileEntryAndField) {
       {with([](json& j) { j["sequences"][1]["config"] = 4; }), {"sequences[1]", "field 'config' is 4"}},
   };
   for (const auto& c : cases) {
-    const std::string e = error_of(c.manifest);
+    const std::string e = manifest_error(c.manifest);
     for (const auto& want : c.expected) EXPECT_NE(e.find(want), std::string::npos) << "want '" << want << "' in: " << e;
   }
 }

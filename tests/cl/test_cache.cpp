@@ -1,6 +1,7 @@
 // The on-disk program binary cache: a second context loads instead of compiling, options are part
 // of the key, corrupt entries (bad checksum, or bytes the driver rejects) are discarded and rebuilt,
 // and an entry another device or driver wrote never reaches this driver.
+#include <optional>
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include "handsplat/cl/binary_cache.hpp"
 #include "handsplat/cl/buffer.hpp"
 #include "handsplat/cl/context.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -18,11 +20,11 @@ namespace fs = std::filesystem;
 class Cache : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat-cache-test-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
+    tmp_.emplace(test::TempDir::for_current_test("cache"));
+    dir_ = tmp_->path();
+    fs::remove(dir_);  // the cache creates its folder itself
     options_.cache_dir = dir_;
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   std::vector<fs::path> entries() const {
     std::vector<fs::path> out;
@@ -43,6 +45,7 @@ class Cache : public ::testing::Test {
     return ctx.stats();
   }
 
+  std::optional<test::TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
   ocl::ContextOptions options_;
 };
@@ -111,8 +114,8 @@ TEST_F(Cache, EntryAnotherDeviceWroteNeverReachesTheDriver) {
 }
 
 TEST(CacheEntry, IdentityMustMatchToLoad) {
-  const auto dir = fs::temp_directory_path() / ("handsplat-cache-entry-" + std::to_string(::getpid()));
-  ocl::BinaryCache cache(dir);
+  const test::TempDir tmp = test::TempDir::for_current_test("cache-entry");
+  ocl::BinaryCache cache(tmp.path());
   const std::vector<unsigned char> bytes = {1, 2, 3, 4};
   const auto mine = ocl::BinaryCache::identity("dev", "1.0", "plat");
   cache.store("k", mine, bytes);
@@ -121,7 +124,6 @@ TEST(CacheEntry, IdentityMustMatchToLoad) {
   EXPECT_FALSE(cache.load("k", ocl::BinaryCache::identity("dev", "1.1", "plat"), &foreign).has_value());
   EXPECT_TRUE(foreign);
   EXPECT_FALSE(fs::exists(cache.path_of("k")));  // discarded
-  fs::remove_all(dir);
 }
 
 TEST_F(Cache, DisabledByEnvironment) {

@@ -9,9 +9,12 @@
 #include <string>
 
 #include "handsplat/eval/alignment.hpp"
+#include "support/error_of.hpp"
 
 namespace handsplat::eval {
 namespace {
+
+using handsplat::test::error_of;
 
 // An egg with a bump (cm): no rotation maps it onto itself, so ICP's answer is unique.
 PointSet egg(int n, uint32_t seed) {
@@ -37,16 +40,6 @@ Eigen::Matrix3d random_rotation(uint32_t seed) {
 
 double angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;
-}
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
 }
 
 TEST(Alignment, UmeyamaRecoversExactPairs) {

@@ -11,19 +11,12 @@
 #include <string>
 
 #include "handsplat/eval/evaluation.hpp"
+#include "support/error_of.hpp"
 
 namespace handsplat::eval {
 namespace {
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
-}
+using handsplat::test::error_of;
 
 // Joints with the wrist at `wrist` and the other 20 at fixed offsets (a plausible hand spread, metres).
 Joints21 joints_at(const Eigen::RowVector3d& wrist) {
@@ -64,7 +57,7 @@ FrameGeometry frame(PointSet object, std::optional<Joints21> right, std::optiona
   return f;
 }
 
-TEST(Evaluation, WorkedExampleFromIssue) {
+TEST(Evaluation, WorkedExampleByHand) {
   const Eigen::RowVector3d root(0.10, 0, 0.50);
   PointSet pred(3, 3), gt(4, 3);
   pred << 0.12, 0, 0.50, 0.14, 0, 0.50, 0.12, 0.02, 0.50;

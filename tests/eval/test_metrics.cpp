@@ -1,4 +1,4 @@
-// Tests of eval/metrics.hpp: the issue's worked example, KD-tree against brute force, analytic Chamfer
+// Tests of eval/metrics.hpp: a worked example by hand, KD-tree against brute force, analytic Chamfer
 // values of self and translated copies, F-score thresholds, seeded sampling, and input errors.
 #include <gtest/gtest.h>
 
@@ -12,9 +12,12 @@
 #include <string>
 
 #include "handsplat/eval/metrics.hpp"
+#include "support/error_of.hpp"
 
 namespace handsplat::eval {
 namespace {
+
+using handsplat::test::error_of;
 
 PointSet make(std::initializer_list<std::array<double, 3>> rows) {
   PointSet p(static_cast<Eigen::Index>(rows.size()), 3);
@@ -37,18 +40,8 @@ PointSet relative_cm(const PointSet& p, const Eigen::RowVector3d& root) {
   return out;
 }
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
-}
-
-// The worked example of issue 8, in metres with the root (0.10, 0, 0.50) for both sets.
-TEST(Metrics, WorkedExampleFromIssue) {
+// A worked example by hand (docs/evaluation.md), in metres with the root (0.10, 0, 0.50) for both sets.
+TEST(Metrics, WorkedExampleByHand) {
   const Eigen::RowVector3d root(0.10, 0, 0.50);
   const PointSet pred = relative_cm(make({{0.12, 0, 0.50}, {0.14, 0, 0.50}, {0.12, 0.02, 0.50}}), root);
   const PointSet gt = relative_cm(make({{0.12, 0, 0.505}, {0.14, 0, 0.50}, {0.12, 0.02, 0.52}, {0.16, 0, 0.50}}), root);

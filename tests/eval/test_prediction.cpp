@@ -15,17 +15,23 @@
 
 #include "handsplat/eval/prediction.hpp"
 #include "handsplat/io/gaussian_ply.hpp"
+#include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::eval {
 namespace {
+
+using handsplat::test::error_of;
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 constexpr int kW = 16, kH = 12, kT = 4;
 
+// A fresh subfolder of this process's temporary folder, which is removed at exit.
 fs::path fresh_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() / ("handsplat_test_prediction_" + std::to_string(::getpid())) / name;
+  static const handsplat::test::TempDir root("test-prediction");
+  const fs::path d = root.path() / name;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -176,16 +182,6 @@ json read_json(const fs::path& p) {
 void write_json(const fs::path& p, const json& j) {
   std::ofstream out(p, std::ios::trunc);
   out << j.dump(1);
-}
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
 }
 
 // Sequence and prediction folders shared by the tests below (written once per process).

@@ -1,5 +1,6 @@
 // Tests for the camera JSON reader/writer (host/io/camera_json.cpp): bit-exact round trip, the optional
 // near, accepted number spellings, and every validation error naming the file and the field.
+#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "handsplat/io/camera_json.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -23,12 +25,9 @@ using nlohmann::json;
 class CameraJsonTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_cam_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    tmp_.emplace(handsplat::test::TempDir::for_current_test("cam"));
+    dir_ = tmp_->path();
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   fs::path write_text(const std::string& name, const std::string& text) const {
     std::ofstream(dir_ / name) << text;
@@ -61,6 +60,7 @@ class CameraJsonTest : public ::testing::Test {
     }
   }
 
+  std::optional<handsplat::test::TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
 };
 

@@ -1,6 +1,7 @@
 // Tests for the image files (host/io/exr_image.cpp and host/io/png_image.cpp): EXR round trips with the
 // renderer's five channels at a non-square size, half/offset files written with Imf directly, the RGB
 // weights reader and its errors, and the PNG writer's clamping, rounding and channel order.
+#include <optional>
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
@@ -23,21 +24,23 @@
 
 #include "handsplat/io/exr_image.hpp"
 #include "handsplat/io/png_image.hpp"
+#include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::io {
 namespace {
+
+using handsplat::test::error_of;
 
 namespace fs = std::filesystem;
 
 class ImageFileTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_img_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    tmp_.emplace(handsplat::test::TempDir::for_current_test("img"));
+    dir_ = tmp_->path();
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   size_t entries() const {
     size_t n = 0;
@@ -45,26 +48,13 @@ class ImageFileTest : public ::testing::Test {
     return n;
   }
 
+  std::optional<handsplat::test::TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
 };
 
 std::vector<float> random_plane(size_t n, unsigned seed) {
   std::mt19937 rng(seed);
-  std::normal_distribution<float> normal(0.0f, 3.0f);
-  std::vector<float> v(n);
-  for (float& x : v) x = normal(rng);
-  return v;
-}
-
-template <typename F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "did not throw";
-  return "";
+  return test::normal_vector<float>(rng, n, 3.0f);
 }
 
 void expect_contains(const std::string& msg, const std::vector<std::string>& parts) {

@@ -2,6 +2,7 @@
 // bit-exact round trips, hand-written files in every accepted encoding, the channel-major f_rest mapping
 // on a hand-made example, the chain rule against central differences, every validation error, and the
 // bundled sample scene (data/scenes/).
+#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -21,6 +22,7 @@
 
 #include "handsplat/io/camera_json.hpp"
 #include "handsplat/io/gaussian_ply.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -30,12 +32,9 @@ namespace fs = std::filesystem;
 class GaussianPlyTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_ply_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    tmp_.emplace(handsplat::test::TempDir::for_current_test("ply"));
+    dir_ = tmp_->path();
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   fs::path file(const std::string& name) const { return dir_ / name; }
 
@@ -56,6 +55,7 @@ class GaussianPlyTest : public ::testing::Test {
     return "";
   }
 
+  std::optional<handsplat::test::TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
 };
 

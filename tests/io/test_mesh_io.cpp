@@ -14,16 +14,20 @@
 #include <string>
 
 #include "handsplat/io/mesh_io.hpp"
+#include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using handsplat::io::TriMesh;
 
 namespace {
 
+using handsplat::test::error_of;
+
+// This process's temporary folder, removed at exit.
 fs::path temp_dir() {
-  auto d = fs::temp_directory_path() / ("handsplat_test_mesh_io_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  static const handsplat::test::TempDir d("test-mesh-io");
+  return d.path();
 }
 
 void write_text(const fs::path& p, const std::string& s) {
@@ -38,16 +42,6 @@ TriMesh tetra() {
   m.faces.resize(4, 3);
   m.faces << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3;
   return m;
-}
-
-template <typename Fn>
-std::string error_of(Fn fn) {
-  try {
-    fn();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace

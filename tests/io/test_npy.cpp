@@ -10,8 +10,12 @@
 #include <functional>
 
 #include "handsplat/io/npy.hpp"
+#include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
+
+using handsplat::test::error_of;
 
 using namespace handsplat::io;
 namespace fs = std::filesystem;
@@ -37,24 +41,6 @@ std::vector<unsigned char> numpy_file(const std::string& dict, const void* data,
   out.insert(out.end(), p, p + nbytes);
   return out;
 }
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
-}
-
-struct TempDir {
-  fs::path path = fs::temp_directory_path() / ("handsplat_npy_" + std::to_string(::getpid()));
-  TempDir() { fs::create_directories(path); }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 TEST(Npy, ParsesWhatNumpyWrites) {
   const float f[6] = {0, 1, 2, 3, 4, 5};
@@ -104,30 +90,30 @@ TEST(Npy, VersionTwoHeaderScalarsAndEmptyArrays) {
 }
 
 TEST(Npy, RoundTripsEveryDtype) {
-  TempDir dir;
+  const handsplat::test::TempDir dir = handsplat::test::TempDir::for_current_test("npy");
   const std::vector<double> d = {1.5, -2.25, 1e300, 0, 3, 4};
-  write_npy(dir.path / "d.npy", {3, 2}, std::span<const double>(d));
-  EXPECT_EQ(read_npy(dir.path / "d.npy").to_double(), d);
-  const std::string e = error_of([&] { write_npy(dir.path / "g.npy", {6}, std::span<const double>(d.data(), 5)); });
+  write_npy(dir.path() / "d.npy", {3, 2}, std::span<const double>(d));
+  EXPECT_EQ(read_npy(dir.path() / "d.npy").to_double(), d);
+  const std::string e = error_of([&] { write_npy(dir.path() / "g.npy", {6}, std::span<const double>(d.data(), 5)); });
   EXPECT_NE(e.find("shape has 6 elements but 5 values"), std::string::npos) << e;
-  write_npy(dir.path / "f.npy", {2}, std::span<const double>(d.data(), 2), NpyDtype::kFloat32);
-  const NpyArray f = read_npy(dir.path / "f.npy");
+  write_npy(dir.path() / "f.npy", {2}, std::span<const double>(d.data(), 2), NpyDtype::kFloat32);
+  const NpyArray f = read_npy(dir.path() / "f.npy");
   EXPECT_EQ(f.dtype, NpyDtype::kFloat32);
   EXPECT_EQ(f.to_float(), (std::vector<float>{1.5f, -2.25f}));
   const std::vector<int32_t> i32 = {-1, 2147483647, 0};
-  write_npy(dir.path / "i.npy", {1, 3}, std::span<const int32_t>(i32));
-  EXPECT_EQ(read_npy(dir.path / "i.npy").to_int32(), i32);
+  write_npy(dir.path() / "i.npy", {1, 3}, std::span<const int32_t>(i32));
+  EXPECT_EQ(read_npy(dir.path() / "i.npy").to_int32(), i32);
   const std::vector<int64_t> i64 = {int64_t(1) << 40, -5};
-  write_npy(dir.path / "l.npy", {2}, std::span<const int64_t>(i64));
-  const NpyArray l = read_npy(dir.path / "l.npy");
+  write_npy(dir.path() / "l.npy", {2}, std::span<const int64_t>(i64));
+  const NpyArray l = read_npy(dir.path() / "l.npy");
   EXPECT_EQ(l.to_int64(), i64);
   EXPECT_NE(error_of([&] { l.to_int32(); }).find("does not fit in int32"), std::string::npos);
   const std::vector<uint8_t> u8 = {0, 255, 1};
-  write_npy(dir.path / "u.npy", {3, 1, 1}, std::span<const uint8_t>(u8));
-  EXPECT_EQ(read_npy(dir.path / "u.npy").shape, (std::vector<int64_t>{3, 1, 1}));
-  EXPECT_EQ(read_npy(dir.path / "u.npy").to_int64(), (std::vector<int64_t>{0, 255, 1}));
+  write_npy(dir.path() / "u.npy", {3, 1, 1}, std::span<const uint8_t>(u8));
+  EXPECT_EQ(read_npy(dir.path() / "u.npy").shape, (std::vector<int64_t>{3, 1, 1}));
+  EXPECT_EQ(read_npy(dir.path() / "u.npy").to_int64(), (std::vector<int64_t>{0, 255, 1}));
   // Atomic writes leave no temporary files behind.
-  for (const auto& entry : fs::directory_iterator(dir.path))
+  for (const auto& entry : fs::directory_iterator(dir.path()))
     EXPECT_EQ(entry.path().extension(), ".npy") << entry.path();
 }
 

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "handsplat/io/sequence.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 namespace io = handsplat::io;
@@ -21,8 +22,10 @@ namespace {
 
 constexpr int kW = 16, kH = 12, kT = 4;
 
+// A fresh subfolder of this process's temporary folder, which is removed at exit.
 fs::path fresh_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() / ("handsplat_test_sequence_" + std::to_string(::getpid())) / name;
+  static const handsplat::test::TempDir root("test-sequence");
+  const fs::path d = root.path() / name;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -1,6 +1,7 @@
 // Tests for the checkpoint container (host/io/tensor_archive.cpp): bit-exact round trips of every dtype and of
 // the metadata, the documented message for each kind of damage (bad magic, future version, every truncation
 // point, a flipped byte, a malformed header table) and for each accessor misuse, and atomic replacement.
+#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,6 +17,8 @@
 #include <vector>
 
 #include "handsplat/io/tensor_archive.hpp"
+#include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -60,28 +63,15 @@ std::string compose(const std::string& header, const std::string& payload, uint3
   return out;
 }
 
-// The message of the std::runtime_error that f throws, or a marker that fails any comparison meant for one.
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
-}
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
 class TensorArchiveTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_tensor_archive_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    tmp_.emplace(TempDir::for_current_test("tensor-archive"));
+    dir_ = tmp_->path();
     path_ = dir_ / "checkpoint.bin";
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   std::vector<std::string> entries() const {
     std::vector<std::string> names;
@@ -104,6 +94,7 @@ class TensorArchiveTest : public ::testing::Test {
     return error_of([&] { (void)io::read_tensor_archive(path_); });
   }
 
+  std::optional<TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
   fs::path path_;
 };

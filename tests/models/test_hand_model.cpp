@@ -12,8 +12,11 @@
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
 #include "support/temp_dir.hpp"
+#include "support/error_of.hpp"
 
 namespace {
+
+using handsplat::test::error_of;
 
 using namespace handsplat::models;
 using handsplat::test::procedural_hand;
@@ -22,15 +25,6 @@ using handsplat::test::random_params;
 namespace fs = std::filesystem;
 
 using handsplat::test::TempDir;
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "(no exception)";
-}
 
 TEST(Rodrigues, MatchesEigenAngleAxis) {
   std::mt19937 rng(3);

@@ -13,6 +13,7 @@
 #include "handsplat/models/object_model.hpp"
 #include "handsplat/models/object_shapes.hpp"
 #include "handsplat/models/synth/motion_script.hpp"
+#include "support/temp_dir.hpp"
 
 namespace models = handsplat::models;
 namespace io = handsplat::io;
@@ -133,8 +134,8 @@ TEST(Object, PosingIsRotationScaleTranslation) {
 }
 
 TEST(Object, LoadNamesTheFile) {
-  const auto dir = std::filesystem::temp_directory_path() / ("handsplat_test_object_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const handsplat::test::TempDir tmp = handsplat::test::TempDir::for_current_test("object");
+  const auto& dir = tmp.path();
   const auto good = dir / "box.ply";
   io::write_mesh(good, models::make_builtin_object("box"));
   const auto obj = models::ObjectModel::load(good, 1.5);

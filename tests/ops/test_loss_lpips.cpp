@@ -11,6 +11,8 @@
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat {
 namespace {
@@ -18,10 +20,8 @@ namespace {
 namespace rn = ref::nn;
 
 std::vector<double> random_image(size_t n, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  std::vector<double> v(n);
-  for (auto& x : v) x = static_cast<float>(u(rng));  // float-representable: the device sees the same image
+  auto v = test::uniform_vector<double>(seed, n, 0.0, 1.0);
+  for (auto& x : v) x = static_cast<float>(x);  // float-representable: the device sees the same image
   return v;
 }
 
@@ -72,22 +72,6 @@ TEST(LpipsReference, LayerDistanceHandComputed) {
   EXPECT_EQ(rn::lpips_layer_forward({}, {}, {1.f}, 1, 0, 3), 0.0);  // empty layer
 }
 
-// Central differences of f at x along every coordinate.
-template <class F>
-std::vector<double> numeric_grad(F f, std::vector<double> x, double eps) {
-  std::vector<double> g(x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double x0 = x[i];
-    x[i] = x0 + eps;
-    const double fp = f(x);
-    x[i] = x0 - eps;
-    const double fm = f(x);
-    x[i] = x0;
-    g[i] = (fp - fm) / (2 * eps);
-  }
-  return g;
-}
-
 void expect_grad_close(const std::vector<double>& got, const std::vector<double>& want, double atol, double rtol,
                        const char* name) {
   ASSERT_EQ(got.size(), want.size());
@@ -107,7 +91,7 @@ TEST(LpipsReference, LayerBackwardMatchesFiniteDifferences) {
   for (int k = 0; k < c; ++k) f1[k * h * w + 1] = 0.0;  // a target pixel with zero features
   const std::vector<float> lin = {0.3f, 1.2f, 0.7f};
   const auto g = rn::lpips_layer_backward(f0, f1, lin, c, h, w, 1.7);
-  const auto n = numeric_grad(
+  const auto n = test::numeric_gradient(
       [&](const std::vector<double>& x) { return 1.7 * rn::lpips_layer_forward(x, f1, lin, c, h, w); }, f0, 1e-6);
   expect_grad_close(g, n, 1e-8, 1e-6, "v_f0");
   // At f0 = 0 the gradient is finite (the eps keeps the norm away from zero).
@@ -124,7 +108,7 @@ TEST(LpipsReference, MaxpoolBackwardMatchesFiniteDifferences) {
     for (size_t i = 0; i < y.size(); ++i) s += y[i] * g[i];
     return s;
   };
-  expect_grad_close(rn::maxpool2x2_backward(x, g, c, h, w), numeric_grad(loss, x, 1e-7), 1e-7, 1e-6, "v_in");
+  expect_grad_close(rn::maxpool2x2_backward(x, g, c, h, w), test::numeric_gradient(loss, x, 1e-7), 1e-7, 1e-6, "v_in");
 }
 
 TEST(LpipsReference, WholeBackwardMatchesFiniteDifferences) {
@@ -133,7 +117,7 @@ TEST(LpipsReference, WholeBackwardMatchesFiniteDifferences) {
     SCOPED_TRACE(::testing::Message() << w << "x" << h);
     const auto pred = random_image(3 * h * w, 12), target = random_image(3 * h * w, 13);
     const auto g = rn::lpips_backward(wt, pred, target, h, w, 2.0);
-    const auto n = numeric_grad(
+    const auto n = test::numeric_gradient(
         [&](const std::vector<double>& x) { return 2.0 * rn::lpips_forward(wt, x, target, h, w); }, pred, 1e-6);
     expect_grad_close(g, n, 1e-7, 1e-4, "v_pred");
   }

@@ -9,6 +9,7 @@
 #include "handsplat/ops/nn/layers.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat {
 namespace {
@@ -16,11 +17,7 @@ namespace {
 using ref::nn::ConvParams;
 
 std::vector<double> random_vec(size_t n, uint32_t seed, double lo = -1.0, double hi = 1.0) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(lo, hi);
-  std::vector<double> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
+  return test::uniform_vector<double>(seed, n, lo, hi);
 }
 
 ConvParams random_conv(int cin, int cout, uint32_t seed) {

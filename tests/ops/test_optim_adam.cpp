@@ -10,16 +10,13 @@
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::test {
 namespace {
 
 std::vector<float> uniform(size_t n, unsigned seed, float lo = -1.f, float hi = 1.f) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(lo, hi);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
+  return uniform_vector<float>(seed, n, lo, hi);
 }
 
 class OptimAdam : public ClTest {};

@@ -8,16 +8,14 @@
 
 #include "handsplat/ref/loss/losses.hpp"
 #include "handsplat/ref/optim/adam.hpp"
+#include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::ref {
 namespace {
 
 std::vector<double> uniform(size_t n, unsigned seed, double lo = 0.0, double hi = 1.0) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(lo, hi);
-  std::vector<double> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
+  return test::uniform_vector<double>(seed, n, lo, hi);
 }
 
 std::vector<double> binary_mask(size_t n, unsigned seed, double p) {
@@ -26,23 +24,6 @@ std::vector<double> binary_mask(size_t n, unsigned seed, double p) {
   std::vector<double> v(n);
   for (auto& x : v) x = b(rng) ? 1.0 : 0.0;
   return v;
-}
-
-// Central differences of f at x, compared entry by entry with the analytic gradient.
-void expect_fd(const std::function<double(const std::vector<double>&)>& f, std::vector<double> x,
-               const std::vector<double>& grad, double h, double atol, double rtol, const char* what) {
-  ASSERT_EQ(grad.size(), x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double keep = x[i];
-    x[i] = keep + h;
-    const double fp = f(x);
-    x[i] = keep - h;
-    const double fm = f(x);
-    x[i] = keep;
-    const double fd = (fp - fm) / (2 * h);
-    ASSERT_TRUE(std::isfinite(grad[i])) << what << "[" << i << "]";
-    ASSERT_NEAR(grad[i], fd, atol + rtol * std::abs(fd)) << what << "[" << i << "] analytic vs finite difference";
-  }
 }
 
 TEST(LossReference, GaussianWindowIsNormalisedAndSymmetric) {
@@ -87,8 +68,7 @@ TEST(LossReference, SsimGradientMatchesFiniteDifferences) {
     const size_t P = static_cast<size_t>(H) * W;
     const auto x = uniform(C * P, 4), y = uniform(C * P, 5), m = binary_mask(P, 6, 0.6);
     const auto r = ssim_loss(x, y, m, C, H, W);
-    expect_fd([&](const std::vector<double>& xx) { return ssim_loss(xx, y, m, C, H, W).value; }, x, r.grad, 1e-6, 1e-8,
-              1e-5, "ssim grad");
+    test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return ssim_loss(xx, y, m, C, H, W).value; }, x, r.grad, {1e-6, 1e-8, 1e-5}, "ssim grad");
   }
 }
 
@@ -115,8 +95,7 @@ TEST(LossReference, MaskLossGradientMatchesFiniteDifferences) {
   const auto m = binary_mask(P, 9, 0.4), u = binary_mask(P, 10, 0.7);
   for (bool l2 : {false, true}) {
     const auto r = mask_loss(x, y, m, u, C, H, W, l2, 1.3, 10.0);
-    expect_fd([&](const std::vector<double>& xx) { return mask_loss(xx, y, m, u, C, H, W, l2, 1.3, 10.0).total; }, x,
-              r.grad, 1e-7, 1e-8, 1e-6, l2 ? "mask L2 grad" : "mask L1 grad");
+    test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return mask_loss(xx, y, m, u, C, H, W, l2, 1.3, 10.0).total; }, x, r.grad, {1e-7, 1e-8, 1e-6}, l2 ? "mask L2 grad" : "mask L1 grad");
   }
 }
 
@@ -149,8 +128,7 @@ TEST(LossReference, MaskLossOverAColourMatchesFiniteDifferences) {
   const auto f = [&](const std::vector<double>& xx) {
     return mask_loss(xx, y, m, u, C, H, W, false, 1.3, 10.0, 1 / area, 1 / bg, b);
   };
-  expect_fd([&](const std::vector<double>& xx) { return f(xx).total; }, x, f(x).grad, 1e-7, 1e-8, 1e-6,
-            "mask-over-colour grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return f(xx).total; }, x, f(x).grad, {1e-7, 1e-8, 1e-6}, "mask-over-colour grad");
 }
 
 TEST(LossReference, LbsLossGradientMatchesFiniteDifferences) {
@@ -159,7 +137,7 @@ TEST(LossReference, LbsLossGradientMatchesFiniteDifferences) {
   double want = 0;
   for (size_t i = 0; i < w.size(); ++i) want += (w[i] - t[i]) * (w[i] - t[i]);
   EXPECT_NEAR(r.value, want / 48, 1e-15);
-  expect_fd([&](const std::vector<double>& ww) { return lbs_loss(ww, t).value; }, w, r.grad, 1e-6, 1e-10, 1e-6, "lbs grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& ww) { return lbs_loss(ww, t).value; }, w, r.grad, {1e-6, 1e-10, 1e-6}, "lbs grad");
 }
 
 TEST(LossReference, ColorLossHandValueAndGradient) {
@@ -171,14 +149,13 @@ TEST(LossReference, ColorLossHandValueAndGradient) {
   EXPECT_NEAR(r.grad[2], (1 + 1.0 / 3) / 3, 1e-15);
   const auto c = uniform(7 * 3, 13);
   const auto g = color_loss(c, 3);
-  expect_fd([&](const std::vector<double>& cc) { return color_loss(cc, 3).value; }, c, g.grad, 1e-7, 1e-8, 1e-6,
-            "color grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& cc) { return color_loss(cc, 3).value; }, c, g.grad, {1e-7, 1e-8, 1e-6}, "color grad");
 }
 
 TEST(LossReference, ScaleLossGradientMatchesFiniteDifferences) {
   const auto s = uniform(5 * 3, 14, 0.001, 0.05);
   const auto r = scale_loss(s);
-  expect_fd([&](const std::vector<double>& ss) { return scale_loss(ss).value; }, s, r.grad, 1e-7, 1e-10, 1e-6, "scale grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& ss) { return scale_loss(ss).value; }, s, r.grad, {1e-7, 1e-10, 1e-6}, "scale grad");
 }
 
 TEST(AdamReference, FirstStepIsLearningRateTimesSign) {

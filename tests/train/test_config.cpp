@@ -4,6 +4,7 @@
 
 #include "handsplat/train/checkpoint_key.hpp"
 #include "handsplat/train/config.hpp"
+#include "support/error_of.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -11,14 +12,8 @@ namespace {
 using train::config_from_json;
 using train::profile_config;
 
-std::string error_of(const nlohmann::json& j) {
-  try {
-    config_from_json(j, "cfg.json");
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+// The message config_from_json(j) throws.
+std::string config_error(const nlohmann::json& j) { return error_of([&] { config_from_json(j, "cfg.json"); }); }
 
 TEST(TrainConfig, PaperProfileHasThePapersValues) {
   const auto c = profile_config("paper");
@@ -107,27 +102,27 @@ TEST(TrainConfig, FileOverridesItsBaseProfile) {
 }
 
 TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
-  EXPECT_NE(error_of({{"single", {{"iterationz", 3}}}}).find("cfg.json: unknown field 'single.iterationz'"), std::string::npos);
-  EXPECT_NE(error_of({{"single", {{"iterations", "many"}}}}).find("'single.iterations'"), std::string::npos);
-  EXPECT_NE(error_of({{"single", {{"iterations", "many"}}}}).find("expected an integer"), std::string::npos);
-  EXPECT_NE(error_of({{"agents", {{"hand_gaussians", 0}}}}).find("'agents.hand_gaussians' is 0, expected > 0"),
+  EXPECT_NE(config_error({{"single", {{"iterationz", 3}}}}).find("cfg.json: unknown field 'single.iterationz'"), std::string::npos);
+  EXPECT_NE(config_error({{"single", {{"iterations", "many"}}}}).find("'single.iterations'"), std::string::npos);
+  EXPECT_NE(config_error({{"single", {{"iterations", "many"}}}}).find("expected an integer"), std::string::npos);
+  EXPECT_NE(config_error({{"agents", {{"hand_gaussians", 0}}}}).find("'agents.hand_gaussians' is 0, expected > 0"),
             std::string::npos);
-  EXPECT_NE(error_of({{"joint", {{"contact", "glue"}}}}).find("'joint.contact'"), std::string::npos);
-  EXPECT_NE(error_of({{"joint", {{"contact_reach", 0.0}}}}).find("'joint.contact_reach' is 0, expected > 0"),
+  EXPECT_NE(config_error({{"joint", {{"contact", "glue"}}}}).find("'joint.contact'"), std::string::npos);
+  EXPECT_NE(config_error({{"joint", {{"contact_reach", 0.0}}}}).find("'joint.contact_reach' is 0, expected > 0"),
             std::string::npos);
-  EXPECT_NE(error_of({{"single", {{"lr_frame_shared", -1e-3}}}}).find("'single.lr_frame_shared' is -0.001, expected >= 0"),
+  EXPECT_NE(config_error({{"single", {{"lr_frame_shared", -1e-3}}}}).find("'single.lr_frame_shared' is -0.001, expected >= 0"),
             std::string::npos);
-  EXPECT_NE(error_of({{"single", {{"lr_frame_shared_final", "x"}}}}).find("'single.lr_frame_shared_final'"),
+  EXPECT_NE(config_error({{"single", {{"lr_frame_shared_final", "x"}}}}).find("'single.lr_frame_shared_final'"),
             std::string::npos);
-  EXPECT_NE(error_of({{"single", {{"frame_shared_from", -5}}}}).find("'single.frame_shared_from' is -5, expected >= 0"),
+  EXPECT_NE(config_error({{"single", {{"frame_shared_from", -5}}}}).find("'single.frame_shared_from' is -5, expected >= 0"),
             std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
-  EXPECT_NE(error_of({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
-  EXPECT_NE(error_of({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"), std::string::npos);
-  EXPECT_NE(error_of({{"agents", {{"appearance", {64, 0}}}}}).find("'agents.appearance' has width 0"), std::string::npos);
-  EXPECT_NE(error_of(nlohmann::json::array()).find("expected a JSON object"), std::string::npos);
+  EXPECT_NE(config_error({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
+  EXPECT_NE(config_error({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"), std::string::npos);
+  EXPECT_NE(config_error({{"agents", {{"appearance", {64, 0}}}}}).find("'agents.appearance' has width 0"), std::string::npos);
+  EXPECT_NE(config_error(nlohmann::json::array()).find("expected a JSON object"), std::string::npos);
   // Stage 2 has no L_render: its weights block has no colour term.
-  EXPECT_NE(error_of({{"joint", {{"weights", {{"color", 1.0}}}}}}).find("unknown field 'joint.weights.color'"),
+  EXPECT_NE(config_error({{"joint", {{"weights", {{"color", 1.0}}}}}}).find("unknown field 'joint.weights.color'"),
             std::string::npos);
 }
 

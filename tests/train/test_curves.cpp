@@ -1,5 +1,6 @@
 // Tests for the training-curve log (host/train/curves.cpp): concurrent logging, the CSV's exact round trip and
 // its strict reader (errors name file and line), and the PNG plot (size, not blank, coloured curves, "no data").
+#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -18,6 +19,7 @@
 #include <vector>
 
 #include "handsplat/train/curves.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::train {
 namespace {
@@ -40,12 +42,9 @@ CurveRow make_row(const std::string& series, int iteration) {
 class CurvesTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_curves_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    tmp_.emplace(handsplat::test::TempDir::for_current_test("curves"));
+    dir_ = tmp_->path();
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   fs::path write_text(const std::string& name, const std::string& text) const {
     const fs::path p = dir_ / name;
@@ -58,6 +57,7 @@ class CurvesTest : public ::testing::Test {
   }
   size_t entry_count() const { return static_cast<size_t>(std::distance(fs::directory_iterator(dir_), {})); }
 
+  std::optional<handsplat::test::TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
 };
 

@@ -9,6 +9,7 @@
 
 #include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/frame_optimizer.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -19,10 +20,7 @@ using train::shared_offset_adam_step;
 constexpr int kWidth = 5, kRows = 4;
 
 std::vector<double> random_vector(size_t n, std::mt19937& rng, double scale) {
-  std::normal_distribution<double> d(0.0, scale);
-  std::vector<double> v(n);
-  for (auto& x : v) x = d(rng);
-  return v;
+  return normal_vector<double>(rng, n, scale);
 }
 
 train::HostAdamState zero_state(size_t n) { return {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), 0}; }
