@@ -42,6 +42,13 @@ endfunction()
 # fewer says why next to its call. Only when oclgrind is installed (tools/setup.sh installs it);
 # Oclgrind interprets every instruction, so each filter keeps to cases that take seconds there.
 find_program(HANDSPLAT_OCLGRIND oclgrind)
+# Without oclgrind the pass is one skipped test (exit 77) saying so, and a failure under CI=true, where
+# tools/setup.sh has installed it: a missing pass must not look like a passing one there.
+if(NOT HANDSPLAT_OCLGRIND)
+  add_test(NAME oclgrind.installed
+           COMMAND /bin/sh -c "echo 'SKIPPED: oclgrind is missing, so are the oclgrind.* tests (tools/setup.sh installs it)'; [ \"$CI\" = true ] && exit 1; exit 77")
+  set_tests_properties(oclgrind.installed PROPERTIES LABELS oclgrind SKIP_RETURN_CODE 77)
+endif()
 function(handsplat_oclgrind_test name filter)
   if(NOT HANDSPLAT_OCLGRIND)
     return()

@@ -11,6 +11,8 @@
 #include "handsplat/io/lpips_weights.hpp"
 #include "handsplat/io/npy.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
+#include "support/temp_dir.hpp"
+#include "support/skip.hpp"
 
 namespace handsplat {
 namespace {
@@ -24,8 +26,10 @@ vgg::VggConfig small() {
   return c;
 }
 
+// A fresh subfolder of this process's temporary folder, which is removed at exit.
 fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("handsplat_test_lpips_" + name + std::to_string(::getpid()));
+  static const handsplat::test::TempDir root("test-lpips");
+  const fs::path d = root.path() / name;
   fs::remove_all(d);
   return d;
 }
@@ -160,7 +164,7 @@ np.savez(out + "/bad_lin.npz", **{"lin0.model.1.weight": -np.ones((1, 4, 1, 1), 
 TEST(LpipsWeights, ConverterWritesWhatTheLoaderReads) {
   const char* src = std::getenv("HANDSPLAT_SOURCE_DIR");
   if (!src || !fs::exists("/usr/bin/python3") || std::system("/usr/bin/python3 -c 'import numpy' 2>/dev/null") != 0)
-    GTEST_SKIP() << "needs HANDSPLAT_SOURCE_DIR and /usr/bin/python3 with numpy";
+    HANDSPLAT_SKIP_MISSING_TOOL("needs HANDSPLAT_SOURCE_DIR and /usr/bin/python3 with numpy");
   const fs::path d = fresh_dir("conv");
   fs::create_directories(d);
   write_text(d / "make.py", kMakeInputs);

@@ -15,6 +15,7 @@
 
 #include "handsplat/io/video.hpp"
 #include "support/temp_dir.hpp"
+#include "support/skip.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -79,7 +80,7 @@ TEST_F(VideoTest, AviReadsBackWithFrameCountAndColours) {
 TEST_F(VideoTest, Mp4ReadsBackWhenTheBackendHasAnEncoder) {
   const fs::path p = dir_ / "out.mp4";
   std::string why;
-  if (!write_video(p, colour_frames(), kFps, &why)) GTEST_SKIP() << "no mp4 encoder here: " << why;
+  if (!write_video(p, colour_frames(), kFps, &why)) HANDSPLAT_SKIP_MISSING_TOOL("no mp4 encoder here: " << why);
   expect_colour_frames(p);
   EXPECT_EQ(entries(), std::vector<std::string>{"out.mp4"});
 }

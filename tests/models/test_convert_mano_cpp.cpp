@@ -7,6 +7,8 @@
 
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
+#include "support/temp_dir.hpp"
+#include "support/skip.hpp"
 
 namespace {
 
@@ -14,10 +16,10 @@ namespace fs = std::filesystem;
 using namespace handsplat::models;
 
 TEST(ConvertMano, ConvertedFakeManoLoadsInCpp) {
-  if (!fs::exists("/usr/bin/python3")) GTEST_SKIP() << "no /usr/bin/python3";
+  if (!fs::exists("/usr/bin/python3")) HANDSPLAT_SKIP_MISSING_TOOL("no /usr/bin/python3");
   const fs::path src = handsplat::test::source_dir();
-  const fs::path dir = fs::temp_directory_path() / ("handsplat_convert_mano_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  const handsplat::test::TempDir tmp = handsplat::test::TempDir::for_current_test("convert-mano");
+  const fs::path& dir = tmp.path();
   const std::string py = "/usr/bin/python3 ";
   const std::string make = py + (src / "tests/models/test_convert_mano.py").string() + " --make-fake " + dir.string();
   ASSERT_EQ(std::system(make.c_str()), 0) << make;
@@ -44,7 +46,6 @@ TEST(ConvertMano, ConvertedFakeManoLoadsInCpp) {
     ASSERT_EQ(lf.data().shapedirs.row(3 * v), -l.data().shapedirs.row(3 * v)) << "vertex " << v;
     ASSERT_EQ(lf.data().shapedirs.row(3 * v + 1), l.data().shapedirs.row(3 * v + 1)) << "vertex " << v;
   }
-  fs::remove_all(dir);
 }
 
 }  // namespace
