@@ -1,4 +1,4 @@
-// Rasterizer benchmarks on the scenes of the rasterizer issue (handsplat/ref/raster/random_scene.hpp):
+// Rasterizer benchmarks on the seeded scenes of handsplat/ref/raster/random_scene.hpp:
 // N = 10k, 100k, 1M Gaussians at 256², 512², 1024². Forward and forward+backward report wall time
 // after the queue finishes; per-stage device time (projection, sort, forward, backward) comes from
 // profiling events. Counters: Gaussians/s, sorted keys/s (tile pairs), α evaluations/s (pixel-

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Runs a list of reconstruction experiments and writes the fit table of issue 12.
+"""Runs a list of reconstruction experiments and writes their fit table (docs/training.md, "Fitting the frames").
 
     tools/fit_table.py EXPERIMENTS.json [--root out/fit] [--handsplat build/handsplat] [--models data/models]
                        [--only-seq NAME ...] [--only-config NAME ...] [--stage1-only] [--force]

@@ -189,7 +189,7 @@ struct Reader {
   }
 };
 
-// The seed paper's values; where it is silent, the released code's practice (issue 12): the random
+// The seed paper's values; where it is silent, the released code's practice (docs/training.md): the random
 // background behind render and target, and the mask terms over their own areas.
 TrainConfig paper_profile() {
   TrainConfig c;
@@ -199,7 +199,7 @@ TrainConfig paper_profile() {
   // The joint stage compares its images the same way (the released code has one loss for both).
   c.joint.background = "random";
   c.joint.loss_normalization = "mask";
-  // Penetration term off, by measurement (docs/training.md, issue 12): with eq. 8 it kept exact hands
+  // Penetration term off, by measurement (docs/training.md): with eq. 8 it kept exact hands
   // out of the object and cut eq. 8's harm by half or more, but against an object estimate that
   // is itself centimetres off it held floating hands off the object (bundled sample, CD_h after stage 2
   // 12.6 -> 42.5 cm²), the paper's own case.

@@ -1,4 +1,4 @@
-// Stage 1 on a flat-shaded synthetic sequence with exact initial parameters (issue 12): a perfect fit
+// Stage 1 on a flat-shaded synthetic sequence with exact initial parameters: a perfect fit
 // by view-independent colours exists there, so training must learn the appearance without moving the
 // parameters off the truth. Short: 8 frames at 128², the fast profile's loss and schedule choices
 // with fewer iterations and Gaussians. Checks the hands' root-relative joint error and CD_h against
@@ -15,7 +15,7 @@
 namespace handsplat::test {
 namespace {
 
-// Bounds of the issue's targets for the fast profile (MPJPE <= 1 mm, CD_h within 0.3 cm² of the
+// Bounds of the fast profile's targets (docs/training.md: MPJPE <= 1 mm, CD_h within 0.3 cm² of the
 // initial estimate), which this shorter run must meet as well.
 constexpr double kMaxMpjpeMm = 1.0;
 constexpr double kMaxCdhRiseCm2 = 0.3;

@@ -22,7 +22,7 @@ struct LossWeights {
   double mask_background = 10.0;  // λ5, colour outside every agent's mask
   double color = 0.1;             // λ6, stage 1 only
   double scale = 100.0;           // λ7, stage 1 only
-  // Explicit alpha silhouette (issue 12): mean (1 − α) inside the agent's mask plus mean α outside
+  // Explicit alpha silhouette (docs/training.md): mean (1 − α) inside the agent's mask plus mean α outside
   // every agent's mask, each over its own area. 0 = off (the paper has no such term).
   double silhouette = 0.0;
   // Temporal terms of the released code (bigs/losses/loss.py j3d_smt_reg, rot_smt_reg, pose_smt_reg),

@@ -1,4 +1,4 @@
-// Side-by-side diagnostic pictures of a stage (issue 12): per sampled frame a strip of four W×H panels,
+// Side-by-side diagnostic pictures of a stage (docs/training.md): per sampled frame a strip of four W×H panels,
 // input frame | render | masks over the render | |render − frame| ×3 inside the union mask, and one
 // picture per stage with every sampled strip stacked. Pure host code (OpenCV core and imgproc); the
 // renders come from train/outputs.cpp's evaluation pass. Partners: host/train/diagnostics.cpp,

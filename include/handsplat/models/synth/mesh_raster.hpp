@@ -28,7 +28,7 @@ struct RasterMesh {
 };
 
 // kLambert: albedo · (ambient + diffuse · max(0, n·l)). kFlat: the albedo alone, no light term, so that
-// view-independent colours can fit the frames exactly (issue 12's diagnostic sequences).
+// view-independent colours can fit the frames exactly (the diagnostic sequences of tests/train/test_fit_exact.cpp).
 enum class ShadingModel { kLambert, kFlat };
 
 struct Shading {
