@@ -392,24 +392,28 @@ cv::Mat downscale_mask(const cv::Mat& m01, cv::Size size) {
   return out / 255;
 }
 
-}  // namespace
+// The steps of load_sequence, in the order it takes them; each adds what is wrong to `p` and goes on,
+// so that one load names every problem of a sequence at once.
 
-Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) {
-  Problems p;
-  Sequence seq;
-  seq.root = dir;
+// sequence.json of `dir` as a JSON object; raises at once when there is none, since nothing else can
+// be checked then.
+json read_sequence_json(const fs::path& dir, Problems& p) {
   const fs::path seq_file = dir / "sequence.json";
   if (!fs::is_directory(dir)) {
     p.add(dir, "", "is not a folder, expected a sequence folder holding sequence.json");
     p.raise(dir);
   }
-  const auto jopt = parse_json_file(seq_file, p);
+  auto jopt = parse_json_file(seq_file, p);
   if (!jopt) p.raise(dir);
-  const json& j = *jopt;
-  if (!j.is_object()) {
-    p.add(seq_file, "", fmt::format("is {}, expected a JSON object", kind_of(j)));
+  if (!jopt->is_object()) {
+    p.add(seq_file, "", fmt::format("is {}, expected a JSON object", kind_of(*jopt)));
     p.raise(dir);
   }
+  return std::move(*jopt);
+}
+
+// format, version, name, hand_model and generator.
+void read_header(const json& j, const fs::path& dir, const fs::path& seq_file, Problems& p, Sequence& seq) {
   if (j.contains("format") && j["format"] != "handsplat-sequence")
     p.add(seq_file, "format", fmt::format("is {}, expected \"handsplat-sequence\"", j["format"].dump()));
   if (j.contains("version") && j["version"] != 1)
@@ -419,7 +423,6 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
     if (j["hand_model"].is_string()) seq.hand_model = j["hand_model"].get<std::string>();
     else p.add(seq_file, "hand_model", fmt::format("is {}, expected \"procedural\" or \"mano\"", kind_of(j["hand_model"])));
   }
-
   if (j.contains("generator")) {
     if (!j["generator"].is_object()) {
       p.add(seq_file, "generator",
@@ -429,99 +432,113 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
         seq.generator[it.key()] = it->is_string() ? it->get<std::string>() : it->dump();
     }
   }
+}
 
-  // Intrinsics.
+Intrinsics read_intrinsics(const json& j, const fs::path& seq_file, Problems& p) {
   Intrinsics K;
   if (!j.contains("intrinsics") || !j["intrinsics"].is_object()) {
     p.add(seq_file, "intrinsics", "is missing, expected {fx, fy, cx, cy, width, height}");
-  } else {
-    const json& ji = j["intrinsics"];
-    for (auto [key, dst] : {std::pair{"fx", &K.fx}, {"fy", &K.fy}, {"cx", &K.cx}, {"cy", &K.cy}}) {
-      const std::string field = std::string("intrinsics.") + key;
-      if (!ji.contains(key)) p.add(seq_file, field, "is missing, expected a number of pixels");
-      else if (read_number(ji[key], seq_file, field, p, *dst) && (key[0] == 'f') && *dst <= 0)
-        p.add(seq_file, field, fmt::format("is {}, expected a positive focal length", *dst));
-    }
-    for (auto [key, dst] : {std::pair{"width", &K.width}, {"height", &K.height}}) {
-      const std::string field = std::string("intrinsics.") + key;
-      if (!ji.contains(key) || !ji[key].is_number_integer() || ji[key].get<long long>() <= 0 ||
-          ji[key].get<long long>() > 65536)
-        p.add(seq_file, field,
-              fmt::format("is {}, expected a positive whole number of pixels", ji.contains(key) ? ji[key].dump() : "missing"));
-      else
-        *dst = ji[key].get<int>();
-    }
+    return K;
   }
+  const json& ji = j["intrinsics"];
+  for (auto [key, dst] : {std::pair{"fx", &K.fx}, {"fy", &K.fy}, {"cx", &K.cx}, {"cy", &K.cy}}) {
+    const std::string field = std::string("intrinsics.") + key;
+    if (!ji.contains(key)) p.add(seq_file, field, "is missing, expected a number of pixels");
+    else if (read_number(ji[key], seq_file, field, p, *dst) && (key[0] == 'f') && *dst <= 0)
+      p.add(seq_file, field, fmt::format("is {}, expected a positive focal length", *dst));
+  }
+  for (auto [key, dst] : {std::pair{"width", &K.width}, {"height", &K.height}}) {
+    const std::string field = std::string("intrinsics.") + key;
+    if (!ji.contains(key) || !ji[key].is_number_integer() || ji[key].get<long long>() <= 0 ||
+        ji[key].get<long long>() > 65536)
+      p.add(seq_file, field,
+            fmt::format("is {}, expected a positive whole number of pixels", ji.contains(key) ? ji[key].dump() : "missing"));
+    else
+      *dst = ji[key].get<int>();
+  }
+  return K;
+}
 
-  // Agents.
+// The agents listed, each once, in the canonical order right, left, object.
+std::vector<Agent> read_agents(const json& j, const fs::path& seq_file, Problems& p) {
+  std::vector<Agent> agents;
   if (!j.contains("agents") || !j["agents"].is_array() || j["agents"].empty()) {
     p.add(seq_file, "agents", "is missing or empty, expected a list such as [\"right\", \"left\", \"object\"]");
-  } else {
-    std::set<int> seen;
-    for (size_t k = 0; k < j["agents"].size(); ++k) {
-      const json& a = j["agents"][k];
-      Agent agent;
-      if (!a.is_string() || !parse_agent(a.get<std::string>(), agent)) {
-        p.add(seq_file, fmt::format("agents[{}]", k), fmt::format("is {}, expected right, left or object", a.dump()));
-      } else if (!seen.insert(static_cast<int>(agent)).second) {
-        p.add(seq_file, fmt::format("agents[{}]", k), fmt::format("repeats {}", a.dump()));
-      }
+    return agents;
+  }
+  std::set<int> seen;
+  for (size_t k = 0; k < j["agents"].size(); ++k) {
+    const json& a = j["agents"][k];
+    Agent agent;
+    if (!a.is_string() || !parse_agent(a.get<std::string>(), agent)) {
+      p.add(seq_file, fmt::format("agents[{}]", k), fmt::format("is {}, expected right, left or object", a.dump()));
+    } else if (!seen.insert(static_cast<int>(agent)).second) {
+      p.add(seq_file, fmt::format("agents[{}]", k), fmt::format("repeats {}", a.dump()));
     }
-    for (Agent a : kAllAgents)
-      if (seen.count(static_cast<int>(a))) seq.agents.push_back(a);
   }
+  for (Agent a : kAllAgents)
+    if (seen.count(static_cast<int>(a))) agents.push_back(a);
+  return agents;
+}
 
-  // Mask mode.
-  bool label_map = false;
-  if (j.contains("masks")) {
-    const std::string m = j["masks"].is_string() ? j["masks"].get<std::string>() : "";
-    if (m == "label_map") label_map = true;
-    else if (m != "per_agent")
-      p.add(seq_file, "masks", fmt::format("is {}, expected \"per_agent\" or \"label_map\"", j["masks"].dump()));
-  }
+// true for "label_map" (one HOLD-style label image per frame), false for "per_agent" (the default).
+bool read_label_map_mode(const json& j, const fs::path& seq_file, Problems& p) {
+  if (!j.contains("masks")) return false;
+  const std::string m = j["masks"].is_string() ? j["masks"].get<std::string>() : "";
+  if (m == "label_map") return true;
+  if (m != "per_agent")
+    p.add(seq_file, "masks", fmt::format("is {}, expected \"per_agent\" or \"label_map\"", j["masks"].dump()));
+  return false;
+}
 
-  // Frames: the files of every frame must exist; decoding is left to the selected frames below.
-  struct FrameFiles {
-    fs::path image;
-    std::array<fs::path, kNumAgents> masks;
-    fs::path label;
-  };
+struct FrameFiles {
+  fs::path image;
+  std::array<fs::path, kNumAgents> masks;  // per_agent mode, indexed by Agent
+  fs::path label;                          // label_map mode
+};
+
+// The files of every frame, which must exist; decoding is left to the selected frames (load_frame).
+std::vector<FrameFiles> read_frame_files(const json& j, const fs::path& dir, const fs::path& seq_file,
+                                         const std::vector<Agent>& agents, bool label_map, Problems& p) {
   std::vector<FrameFiles> files;
   if (!j.contains("frames") || !j["frames"].is_array() || j["frames"].empty()) {
     p.add(seq_file, "frames", "is missing or empty, expected a list of {image, masks} entries");
-  } else {
-    const json& jf = j["frames"];
-    files.resize(jf.size());
-    for (size_t t = 0; t < jf.size(); ++t) {
-      const std::string field = fmt::format("frames[{}]", t);
-      const json& f = jf[t];
-      if (!f.is_object()) {
-        p.add(seq_file, field, fmt::format("is {}, expected an object with image and masks", kind_of(f)));
-        continue;
+    return files;
+  }
+  const json& jf = j["frames"];
+  files.resize(jf.size());
+  for (size_t t = 0; t < jf.size(); ++t) {
+    const std::string field = fmt::format("frames[{}]", t);
+    const json& f = jf[t];
+    if (!f.is_object()) {
+      p.add(seq_file, field, fmt::format("is {}, expected an object with image and masks", kind_of(f)));
+      continue;
+    }
+    auto need_file = [&](const json& parent, const std::string& key, const std::string& fld, fs::path& out) {
+      if (!parent.contains(key) || !parent[key].is_string()) {
+        p.add(seq_file, fld, "is missing, expected a file name relative to the sequence folder");
+        return;
       }
-      auto need_file = [&](const json& parent, const std::string& key, const std::string& fld, fs::path& out) {
-        if (!parent.contains(key) || !parent[key].is_string()) {
-          p.add(seq_file, fld, "is missing, expected a file name relative to the sequence folder");
-          return;
-        }
-        out = resolve(dir, parent[key].get<std::string>());
-        if (!fs::is_regular_file(out)) p.add(out, "", fmt::format("is missing (named by {} in sequence.json)", fld));
-      };
-      need_file(f, "image", field + ".image", files[t].image);
-      if (label_map) {
-        need_file(f, "label", field + ".label", files[t].label);
-      } else if (!f.contains("masks") || !f["masks"].is_object()) {
-        p.add(seq_file, field + ".masks", "is missing, expected {agent: mask file} for every agent");
-      } else {
-        for (Agent a : seq.agents)
-          need_file(f["masks"], agent_name(a), fmt::format("{}.masks.{}", field, agent_name(a)),
-                    files[t].masks[static_cast<size_t>(a)]);
-      }
+      out = resolve(dir, parent[key].get<std::string>());
+      if (!fs::is_regular_file(out)) p.add(out, "", fmt::format("is missing (named by {} in sequence.json)", fld));
+    };
+    need_file(f, "image", field + ".image", files[t].image);
+    if (label_map) {
+      need_file(f, "label", field + ".label", files[t].label);
+    } else if (!f.contains("masks") || !f["masks"].is_object()) {
+      p.add(seq_file, field + ".masks", "is missing, expected {agent: mask file} for every agent");
+    } else {
+      for (Agent a : agents)
+        need_file(f["masks"], agent_name(a), fmt::format("{}.masks.{}", field, agent_name(a)),
+                  files[t].masks[static_cast<size_t>(a)]);
     }
   }
-  const size_t frames = files.size();
+  return files;
+}
 
-  // Parameters.
+// The initial estimate and, when asked for and present, the ground truth, over all `frames`.
+void read_states(const json& j, const fs::path& dir, const fs::path& seq_file, size_t frames,
+                 const SequenceLoadOptions& options, Problems& p, Sequence& seq) {
   if (!j.contains("initial") || !j["initial"].is_string()) {
     p.add(seq_file, "initial", "is missing, expected the initial-estimate file (e.g. \"initial.json\")");
   } else if (frames > 0) {
@@ -532,8 +549,10 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
     else if (frames > 0)
       seq.ground_truth = read_state(resolve(dir, j["ground_truth"].get<std::string>()), dir, frames, seq.agents, true, p);
   }
+}
 
-  // Frame selection.
+// The source indices options.first, + stride, ... of `frames`, at most options.count of them.
+std::vector<int> select_frames(const SequenceLoadOptions& options, size_t frames, Problems& p) {
   std::vector<int> keep;
   if (options.stride < 1) p.add("load options", "stride", fmt::format("is {}, expected >= 1", options.stride));
   if (options.downscale < 1) p.add("load options", "downscale", fmt::format("is {}, expected >= 1", options.downscale));
@@ -547,91 +566,131 @@ Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) 
       keep.push_back(t);
     }
   }
+  return keep;
+}
 
-  // Images and masks of the selected frames.
-  const bool sized = K.width > 0 && K.height > 0;
+// How the selected frames are decoded: checked against the intrinsics' size, downscaled by k to out_size.
+struct FrameDecoding {
+  const Sequence& seq;
+  const Intrinsics& K;
+  bool label_map = false;
+  bool load_images = true;
+  int k = 1;
+  cv::Size out_size;
+  bool sized() const { return K.width > 0 && K.height > 0; }
+};
+
+// A mask or label image as one 8-bit channel, its size checked; false (with the problem added) when unusable.
+bool load_mask_image(const FrameDecoding& d, const fs::path& file, Problems& p, cv::Mat& out) {
+  if (file.empty() || !fs::is_regular_file(file)) return false;
+  const cv::Mat raw = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+  if (raw.empty()) {
+    p.add(file, "", "cannot be decoded as an image, expected a PNG mask");
+    return false;
+  }
+  if (d.sized() && (raw.cols != d.K.width || raw.rows != d.K.height)) {
+    p.add(file, "size", fmt::format("is {}x{}, expected {}x{} (intrinsics of sequence.json)", raw.cols, raw.rows,
+                                    d.K.width, d.K.height));
+    return false;
+  }
+  return mask_channel(raw, file, p, out);
+}
+
+// label_map mode: the listed agents' masks from one label image (HOLD's values 50, 150, 250).
+void load_label_masks(const FrameDecoding& d, const fs::path& file, Problems& p, SequenceFrame& fr) {
+  cv::Mat lab;
+  if (!load_mask_image(d, file, p, lab)) return;
+  const auto values = distinct_values(lab);
+  std::set<int> bad;
+  for (int v : values) {
+    if (v != kHoldLabelBackground && v != kHoldLabelObject && v != kHoldLabelRight && v != kHoldLabelLeft)
+      bad.insert(v);
+  }
+  const std::pair<int, Agent> labels[] = {
+      {kHoldLabelRight, Agent::kRight}, {kHoldLabelLeft, Agent::kLeft}, {kHoldLabelObject, Agent::kObject}};
+  for (auto [v, a] : labels) {
+    if (values.count(v) && !d.seq.has(a))
+      p.add(file, "", fmt::format("has pixels labelled {} ({}), but sequence.json's agents do not list {}", v,
+                                  agent_name(a), agent_name(a)));
+  }
+  if (!bad.empty()) {
+    p.add(file, "", fmt::format("has label values {}, expected only 0, 50 (object), 150 (right), 250 (left)",
+                                value_list(bad)));
+    return;
+  }
+  for (auto [v, a] : labels) {
+    if (!d.seq.has(a)) continue;
+    cv::Mat m = (lab == v) / 255;
+    fr.masks[static_cast<size_t>(a)] = downscale_mask(m, d.out_size);
+  }
+}
+
+// per_agent mode: one binary mask file per agent, 0/1 or 0/255.
+void load_agent_masks(const FrameDecoding& d, const FrameFiles& files, Problems& p, SequenceFrame& fr) {
+  for (Agent a : d.seq.agents) {
+    const auto& file = files.masks[static_cast<size_t>(a)];
+    cv::Mat m;
+    if (!load_mask_image(d, file, p, m)) continue;
+    const auto values = distinct_values(m);
+    const bool is01 = std::all_of(values.begin(), values.end(), [](int v) { return v == 0 || v == 1; });
+    const bool is0255 = std::all_of(values.begin(), values.end(), [](int v) { return v == 0 || v == 255; });
+    if (!is01 && !is0255) {
+      std::set<int> bad;
+      for (int v : values)
+        if (v != 0 && v != 255) bad.insert(v);
+      p.add(file, "", fmt::format("is not binary: has values {}, expected only 0 and 255", value_list(bad)));
+      continue;
+    }
+    cv::Mat m01 = is0255 ? cv::Mat(m / 255) : m.clone();
+    fr.masks[static_cast<size_t>(a)] = downscale_mask(m01, d.out_size);
+  }
+}
+
+// Frame t: its RGB image and masks, decoded when options.load_images.
+SequenceFrame load_frame(const FrameDecoding& d, int t, const FrameFiles& files, Problems& p) {
+  SequenceFrame fr;
+  fr.source_index = t;
+  fr.image_file = files.image;
+  if (!d.load_images) return fr;
+  if (!fr.image_file.empty() && fs::is_regular_file(fr.image_file)) {
+    cv::Mat bgr = cv::imread(fr.image_file.string(), cv::IMREAD_COLOR);
+    if (bgr.empty()) {
+      p.add(fr.image_file, "", "cannot be decoded as an image, expected a PNG or JPG frame");
+    } else if (d.sized() && (bgr.cols != d.K.width || bgr.rows != d.K.height)) {
+      p.add(fr.image_file, "size",
+            fmt::format("is {}x{}, expected {}x{} (intrinsics of sequence.json)", bgr.cols, bgr.rows, d.K.width,
+                        d.K.height));
+    } else {
+      cv::cvtColor(bgr, fr.image, cv::COLOR_BGR2RGB);
+      if (d.k > 1) cv::resize(fr.image, fr.image, d.out_size, 0, 0, cv::INTER_AREA);
+    }
+  }
+  if (d.label_map) load_label_masks(d, files.label, p, fr);
+  else load_agent_masks(d, files, p, fr);
+  return fr;
+}
+
+}  // namespace
+
+Sequence load_sequence(const fs::path& dir, const SequenceLoadOptions& options) {
+  Problems p;
+  Sequence seq;
+  seq.root = dir;
+  const fs::path seq_file = dir / "sequence.json";
+  const json j = read_sequence_json(dir, p);
+  read_header(j, dir, seq_file, p, seq);
+  const Intrinsics K = read_intrinsics(j, seq_file, p);
+  seq.agents = read_agents(j, seq_file, p);
+  const bool label_map = read_label_map_mode(j, seq_file, p);
+  const std::vector<FrameFiles> files = read_frame_files(j, dir, seq_file, seq.agents, label_map, p);
+  read_states(j, dir, seq_file, files.size(), options, p, seq);
+  const std::vector<int> keep = select_frames(options, files.size(), p);
+
   const int k = std::max(1, options.downscale);
   const cv::Size out_size(std::max(1, static_cast<int>(std::lround(static_cast<double>(K.width) / k))),
                           std::max(1, static_cast<int>(std::lround(static_cast<double>(K.height) / k))));
-  for (int t : keep) {
-    SequenceFrame fr;
-    fr.source_index = t;
-    fr.image_file = files[static_cast<size_t>(t)].image;
-    if (options.load_images && !fr.image_file.empty() && fs::is_regular_file(fr.image_file)) {
-      cv::Mat bgr = cv::imread(fr.image_file.string(), cv::IMREAD_COLOR);
-      if (bgr.empty()) {
-        p.add(fr.image_file, "", "cannot be decoded as an image, expected a PNG or JPG frame");
-      } else if (sized && (bgr.cols != K.width || bgr.rows != K.height)) {
-        p.add(fr.image_file, "size",
-              fmt::format("is {}x{}, expected {}x{} (intrinsics of sequence.json)", bgr.cols, bgr.rows, K.width, K.height));
-      } else {
-        cv::cvtColor(bgr, fr.image, cv::COLOR_BGR2RGB);
-        if (k > 1) cv::resize(fr.image, fr.image, out_size, 0, 0, cv::INTER_AREA);
-      }
-    }
-    auto load_mask = [&](const fs::path& file, cv::Mat& out) -> bool {
-      if (file.empty() || !fs::is_regular_file(file)) return false;
-      const cv::Mat raw = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
-      if (raw.empty()) {
-        p.add(file, "", "cannot be decoded as an image, expected a PNG mask");
-        return false;
-      }
-      if (sized && (raw.cols != K.width || raw.rows != K.height)) {
-        p.add(file, "size", fmt::format("is {}x{}, expected {}x{} (intrinsics of sequence.json)", raw.cols, raw.rows,
-                                        K.width, K.height));
-        return false;
-      }
-      return mask_channel(raw, file, p, out);
-    };
-    if (options.load_images && label_map) {
-      cv::Mat lab;
-      const auto& file = files[static_cast<size_t>(t)].label;
-      if (load_mask(file, lab)) {
-        const auto values = distinct_values(lab);
-        std::set<int> bad;
-        for (int v : values) {
-          if (v != kHoldLabelBackground && v != kHoldLabelObject && v != kHoldLabelRight && v != kHoldLabelLeft)
-            bad.insert(v);
-        }
-        const std::pair<int, Agent> labels[] = {
-            {kHoldLabelRight, Agent::kRight}, {kHoldLabelLeft, Agent::kLeft}, {kHoldLabelObject, Agent::kObject}};
-        for (auto [v, a] : labels) {
-          if (values.count(v) && !seq.has(a))
-            p.add(file, "", fmt::format("has pixels labelled {} ({}), but sequence.json's agents do not list {}", v,
-                                        agent_name(a), agent_name(a)));
-        }
-        if (!bad.empty()) {
-          p.add(file, "", fmt::format("has label values {}, expected only 0, 50 (object), 150 (right), 250 (left)",
-                                      value_list(bad)));
-        } else {
-          for (auto [v, a] : labels) {
-            if (!seq.has(a)) continue;
-            cv::Mat m = (lab == v) / 255;
-            fr.masks[static_cast<size_t>(a)] = downscale_mask(m, out_size);
-          }
-        }
-      }
-    } else if (options.load_images) {
-      for (Agent a : seq.agents) {
-        const auto& file = files[static_cast<size_t>(t)].masks[static_cast<size_t>(a)];
-        cv::Mat m;
-        if (!load_mask(file, m)) continue;
-        const auto values = distinct_values(m);
-        const bool is01 = std::all_of(values.begin(), values.end(), [](int v) { return v == 0 || v == 1; });
-        const bool is0255 = std::all_of(values.begin(), values.end(), [](int v) { return v == 0 || v == 255; });
-        if (!is01 && !is0255) {
-          std::set<int> bad;
-          for (int v : values)
-            if (v != 0 && v != 255) bad.insert(v);
-          p.add(file, "", fmt::format("is not binary: has values {}, expected only 0 and 255", value_list(bad)));
-          continue;
-        }
-        cv::Mat m01 = is0255 ? cv::Mat(m / 255) : m.clone();
-        fr.masks[static_cast<size_t>(a)] = downscale_mask(m01, out_size);
-      }
-    }
-    seq.frames.push_back(std::move(fr));
-  }
+  const FrameDecoding decoding{seq, K, label_map, options.load_images, k, out_size};
+  for (int t : keep) seq.frames.push_back(load_frame(decoding, t, files[static_cast<size_t>(t)], p));
 
   if (!p.empty()) p.raise(dir);
   select_state(seq.initial, keep);
