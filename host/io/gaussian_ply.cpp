@@ -18,66 +18,18 @@
 #include <system_error>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "ply_header.hpp"
 
 namespace handsplat::io {
 namespace {
 
 namespace fs = std::filesystem;
 
-// A header past this size is not a 3DGS header (the reference writes ~1.5 KB); stops a binary file that
-// happens to start with "ply" from being scanned to the end.
-constexpr size_t kMaxHeaderBytes = 1 << 20;
 // Binary bodies are converted in chunks so a multi-GB scene is never held twice.
 constexpr size_t kChunkBytes = 8 << 20;
 
-enum class Format { kAscii, kBinaryLittle, kBinaryBig };
-
-struct ScalarType {
-  const char* name;
-  const char* alias;
-  int bytes;
-};
-// PLY 1.0 scalar types and their sized aliases (as written by plyfile and others).
-constexpr ScalarType kTypes[] = {
-    {"char", "int8", 1}, {"uchar", "uint8", 1}, {"short", "int16", 2},   {"ushort", "uint16", 2},
-    {"int", "int32", 4}, {"uint", "uint32", 4}, {"float", "float32", 4}, {"double", "float64", 8},
-};
-constexpr int kFloatType = 6;  // index of float in kTypes
-
-struct Property {
-  std::string name;
-  int type = -1;  // index into kTypes
-  bool is_list = false;
-};
-
-struct Element {
-  std::string name;
-  uint64_t count = 0;
-  std::vector<Property> properties;
-};
-
 std::runtime_error error(const fs::path& path, const std::string& what) {
   return std::runtime_error(fmt::format("{}: {}", path.string(), what));
-}
-
-int find_type(std::string_view name) {
-  for (int t = 0; t < static_cast<int>(std::size(kTypes)); ++t) {
-    if (name == kTypes[t].name || name == kTypes[t].alias) return t;
-  }
-  return -1;
-}
-
-std::vector<std::string_view> split_words(std::string_view line) {
-  std::vector<std::string_view> words;
-  size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
-    size_t j = i;
-    while (j < line.size() && line[j] != ' ' && line[j] != '\t') ++j;
-    if (j > i) words.push_back(line.substr(i, j - i));
-    i = j;
-  }
-  return words;
 }
 
 template <class T>
@@ -87,10 +39,11 @@ double load_as_double(const unsigned char* b) {
   return static_cast<double>(v);
 }
 
-// Decodes one binary scalar of type `t` (an index into kTypes) at `p` into double.
-double decode(const unsigned char* p, int t, bool swap) {
+// Decodes one binary scalar of type `t` at `p` into double.
+double decode(const unsigned char* p, ply::Type type, bool swap) {
+  const int t = static_cast<int>(type);  // the loaders below are in ply::Type's order
   unsigned char b[8];
-  const int n = kTypes[t].bytes;
+  const int n = ply::type_bytes(type);
   if (swap) {
     for (int k = 0; k < n; ++k) b[k] = p[n - 1 - k];
   } else {
@@ -103,134 +56,33 @@ double decode(const unsigned char* p, int t, bool swap) {
   return kLoaders[t < 7 ? t : 7](b);
 }
 
+// The file's header and which of its elements holds the Gaussians.
 struct Header {
-  Format format = Format::kBinaryLittle;
-  std::vector<Element> elements;
+  ply::Header file;
   size_t vertex_element = 0;
-  size_t body_offset = 0;
 };
 
+// The shared PLY header, then what a 3DGS file needs of it: a vertex element of distinct scalar
+// properties, with nothing stored before it.
 Header read_header(std::ifstream& in, const fs::path& path) {
-  Header h;
-  std::string line;
-  size_t consumed = 0;
-  bool first = true, have_format = false, ended = false;
-  int line_no = 0;
-  while (true) {
-    line.clear();
-    bool got_newline = false;
-    for (int c; (c = in.get()) != EOF;) {
-      ++consumed;
-      if (c == '\n') {
-        got_newline = true;
-        break;
-      }
-      line.push_back(static_cast<char>(c));
-      if (consumed > kMaxHeaderBytes) break;
-      // A binary file must not be scanned for a newline to its end just to say it is not a PLY.
-      if (first && line.size() >= 64) break;
-    }
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (first) {
-      if (line != "ply" || !got_newline) {
-        std::string shown = line.substr(0, 16);
-        for (char& ch : shown) {
-          if (static_cast<unsigned char>(ch) < 32 || static_cast<unsigned char>(ch) > 126) ch = '?';
-        }
-        throw error(path, fmt::format("not a PLY file: first line is '{}', expected 'ply'", shown));
-      }
-      first = false;
-      continue;
-    }
-    if (consumed > kMaxHeaderBytes) {
-      throw error(path, fmt::format("truncated header: no 'end_header' within the first {} bytes", kMaxHeaderBytes));
-    }
-    if (!got_newline && line != "end_header") {
-      throw error(path, fmt::format("truncated header: file ends at header line {} ('{}') before 'end_header'", line_no,
-                                    line.substr(0, 60)));
-    }
-    const auto words = split_words(line);
-    if (words.empty()) continue;
-    const std::string_view key = words[0];
-    if (key == "end_header") {
-      ended = true;
-      break;
-    }
-    if (key == "comment" || key == "obj_info") continue;
-    if (key == "format") {
-      if (words.size() != 3)
-        throw error(path, fmt::format("header line {}: malformed format line '{}'", line_no, line));
-      if (words[1] == "ascii") {
-        h.format = Format::kAscii;
-      } else if (words[1] == "binary_little_endian") {
-        h.format = Format::kBinaryLittle;
-      } else if (words[1] == "binary_big_endian") {
-        h.format = Format::kBinaryBig;
-      } else {
-        throw error(path,
-                    fmt::format("unsupported format '{}', expected binary_little_endian, binary_big_endian or ascii",
-                                words[1]));
-      }
-      if (words[2] != "1.0") {
-        throw error(path, fmt::format("unsupported format version '{}', expected 1.0", words[2]));
-      }
-      have_format = true;
-      continue;
-    }
-    if (key == "element") {
-      if (words.size() != 3)
-        throw error(path, fmt::format("header line {}: malformed element line '{}'", line_no, line));
-      Element e;
-      e.name = std::string(words[1]);
-      const auto [p, ec] = std::from_chars(words[2].data(), words[2].data() + words[2].size(), e.count);
-      if (ec != std::errc() || p != words[2].data() + words[2].size()) {
-        throw error(path, fmt::format("element '{}': count '{}' is not a non-negative integer", e.name, words[2]));
-      }
-      h.elements.push_back(std::move(e));
-      continue;
-    }
-    if (key == "property") {
-      if (h.elements.empty()) throw error(path, fmt::format("header line {}: property before any element", line_no));
-      Property prop;
-      if (words.size() == 5 && words[1] == "list") {
-        prop.is_list = true;
-        prop.name = std::string(words[4]);
-      } else if (words.size() == 3) {
-        prop.type = find_type(words[1]);
-        prop.name = std::string(words[2]);
-        if (prop.type < 0) {
-          throw error(path, fmt::format("property '{}': unknown type '{}'", prop.name, words[1]));
-        }
-      } else {
-        throw error(path, fmt::format("header line {}: malformed property line '{}'", line_no, line));
-      }
-      h.elements.back().properties.push_back(std::move(prop));
-      continue;
-    }
-    throw error(path, fmt::format("header line {}: unknown keyword '{}'", line_no, key));
-  }
-  if (!ended) throw error(path, "truncated header: no 'end_header'");
-  if (!have_format) throw error(path, "header has no 'format' line");
-  h.body_offset = consumed;
-
+  Header h{ply::read_header(in, path)};
   bool found = false;
-  for (size_t e = 0; e < h.elements.size() && !found; ++e) {
-    if (h.elements[e].name == "vertex") {
+  for (size_t e = 0; e < h.file.elements.size() && !found; ++e) {
+    if (h.file.elements[e].name == "vertex") {
       h.vertex_element = e;
       found = true;
     }
   }
   if (!found) throw error(path, "no 'element vertex' in the header");
   for (size_t e = 0; e < h.vertex_element; ++e) {
-    if (h.elements[e].count > 0) {
+    if (h.file.elements[e].count > 0) {
       throw error(path, fmt::format("element '{}' ({} items) comes before 'vertex'; only elements after 'vertex' are "
                                     "supported (they are ignored)",
-                                    h.elements[e].name, h.elements[e].count));
+                                    h.file.elements[e].name, h.file.elements[e].count));
     }
   }
   std::set<std::string> seen;
-  for (const Property& p : h.elements[h.vertex_element].properties) {
+  for (const ply::Property& p : h.file.elements[h.vertex_element].properties) {
     if (p.is_list)
       throw error(path, fmt::format("property '{}': list properties are not supported in 'vertex'", p.name));
     if (!seen.insert(p.name).second) throw error(path, fmt::format("property '{}' appears twice", p.name));
@@ -239,25 +91,25 @@ Header read_header(std::ifstream& in, const fs::path& path) {
 }
 
 void read_binary_body(std::ifstream& in, const fs::path& path, const Header& h, GaussianPly& ply) {
-  const auto& props = h.elements[h.vertex_element].properties;
+  const auto& props = h.file.elements[h.vertex_element].properties;
   size_t stride = 0;
   std::vector<size_t> offsets;
-  for (const Property& p : props) {
+  for (const ply::Property& p : props) {
     offsets.push_back(stride);
-    stride += kTypes[p.type].bytes;
+    stride += ply::type_bytes(p.type);
   }
   std::error_code ec;
   const uintmax_t file_size = fs::file_size(path, ec);
   if (ec) throw error(path, fmt::format("cannot get file size: {}", ec.message()));
-  const uint64_t available = file_size > h.body_offset ? file_size - h.body_offset : 0;
-  const uint64_t n = h.elements[h.vertex_element].count;
+  const uint64_t available = file_size > h.file.body_offset ? file_size - h.file.body_offset : 0;
+  const uint64_t n = h.file.elements[h.vertex_element].count;
   if (stride == 0 && n > 0) throw error(path, "element 'vertex' has no properties");
   if (stride > 0 && n > available / stride) {
     throw error(path, fmt::format("file too short: {} bytes of vertex data after the header, expected {} vertices x {} "
                                   "bytes = {}",
                                   available, n, stride, static_cast<double>(n) * static_cast<double>(stride)));
   }
-  const bool swap = (h.format == Format::kBinaryBig) != (std::endian::native == std::endian::big);
+  const bool swap = (h.file.format == ply::Format::kBinaryBig) != (std::endian::native == std::endian::big);
   const size_t np = props.size();
   ply.values.resize(n * np);
   const size_t per_chunk = std::max<size_t>(1, kChunkBytes / std::max<size_t>(stride, 1));
@@ -273,7 +125,7 @@ void read_binary_body(std::ifstream& in, const fs::path& path, const Header& h, 
       const unsigned char* row = buf.data() + r * stride;
       float* out = ply.values.data() + (start + r) * np;
       for (size_t p = 0; p < np; ++p) {
-        if (props[p].type == kFloatType && !swap) {
+        if (props[p].type == ply::Type::kFloat32 && !swap) {
           std::memcpy(&out[p], row + offsets[p], 4);  // the common case stays bit-exact and fast
         } else {
           out[p] = static_cast<float>(decode(row + offsets[p], props[p].type, swap));
@@ -285,7 +137,7 @@ void read_binary_body(std::ifstream& in, const fs::path& path, const Header& h, 
 
 void read_ascii_body(std::ifstream& in, const fs::path& path, const Header& h, GaussianPly& ply) {
   const size_t np = ply.properties.size();
-  const uint64_t n = h.elements[h.vertex_element].count;
+  const uint64_t n = h.file.elements[h.vertex_element].count;
   // The file size bounds the vertex count (each value takes at least 2 bytes), so a bogus count cannot
   // trigger a huge allocation before the body is read.
   std::error_code ec;
@@ -301,7 +153,7 @@ void read_ascii_body(std::ifstream& in, const fs::path& path, const Header& h, G
       throw error(path, fmt::format("file too short: ascii data ends at vertex {}, expected {} vertices", i, n));
     }
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    const auto words = split_words(line);
+    const auto words = ply::split_words(line);
     if (words.size() < np) {
       throw error(path, fmt::format("vertex {}: {} values on its line, expected {}", i, words.size(), np));
     }
@@ -402,9 +254,9 @@ GaussianPly read_gaussian_ply(const fs::path& path) {
   const Header h = read_header(in, path);
   GaussianPly ply;
   ply.source = path.string();
-  for (const Property& p : h.elements[h.vertex_element].properties) ply.properties.push_back(p.name);
-  ply.count = static_cast<size_t>(h.elements[h.vertex_element].count);
-  if (h.format == Format::kAscii) {
+  for (const ply::Property& p : h.file.elements[h.vertex_element].properties) ply.properties.push_back(p.name);
+  ply.count = static_cast<size_t>(h.file.elements[h.vertex_element].count);
+  if (h.file.format == ply::Format::kAscii) {
     read_ascii_body(in, path, h, ply);
   } else {
     read_binary_body(in, path, h, ply);

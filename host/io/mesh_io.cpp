@@ -1,4 +1,5 @@
-// OBJ and PLY triangle-mesh reader and writers (see include/handsplat/io/mesh_io.hpp). Polygons are
+// OBJ and PLY triangle-mesh reader and writers (see include/handsplat/io/mesh_io.hpp; the PLY header is
+// ply_header.hpp, shared with the Gaussian reader). Polygons are
 // fan-triangulated; every index and value is checked so a bad file gives a message, never garbage.
 // Tested by tests/io/test_mesh_io.cpp.
 #include "handsplat/io/mesh_io.hpp"
@@ -18,6 +19,7 @@
 #include <vector>
 
 #include "handsplat/io/atomic_file.hpp"
+#include "ply_header.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -89,83 +91,36 @@ bool parse_long(const std::string& token, long long& out) {
 
 // ---- PLY ----
 
-enum class PlyType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
-
-bool ply_type_from_name(const std::string& name, PlyType& t) {
-  static const std::array<std::pair<const char*, PlyType>, 16> names = {{
-      {"char", PlyType::kInt8},     {"int8", PlyType::kInt8},       {"uchar", PlyType::kUint8},
-      {"uint8", PlyType::kUint8},   {"short", PlyType::kInt16},     {"int16", PlyType::kInt16},
-      {"ushort", PlyType::kUint16}, {"uint16", PlyType::kUint16},   {"int", PlyType::kInt32},
-      {"int32", PlyType::kInt32},   {"uint", PlyType::kUint32},     {"uint32", PlyType::kUint32},
-      {"float", PlyType::kFloat32}, {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
-      {"float64", PlyType::kFloat64},
-  }};
-  for (const auto& [n, type] : names) {
-    if (name == n) {
-      t = type;
-      return true;
-    }
-  }
-  return false;
-}
-
-size_t ply_type_size(PlyType t) {
-  switch (t) {
-    case PlyType::kInt8:
-    case PlyType::kUint8: return 1;
-    case PlyType::kInt16:
-    case PlyType::kUint16: return 2;
-    case PlyType::kInt32:
-    case PlyType::kUint32:
-    case PlyType::kFloat32: return 4;
-    case PlyType::kFloat64: return 8;
-  }
-  return 0;
-}
-
-struct PlyProperty {
-  std::string name;
-  bool is_list = false;
-  PlyType count_type = PlyType::kUint8;
-  PlyType type = PlyType::kFloat32;
-};
-
-struct PlyElement {
-  std::string name;
-  long long count = 0;
-  std::vector<PlyProperty> props;
-};
-
 // Reads scalars from the body, ASCII tokens or binary of either byte order.
 class PlyBody {
  public:
-  PlyBody(const std::filesystem::path& path, const std::vector<char>& bytes, size_t offset, int format)
+  PlyBody(const std::filesystem::path& path, const std::vector<char>& bytes, size_t offset, ply::Format format)
       : path_(path), bytes_(bytes), pos_(offset), format_(format) {}
 
-  double read(PlyType t, const std::string& what) {
-    if (format_ == 0) return read_ascii(what);
-    const size_t n = ply_type_size(t);
+  double read(ply::Type t, const std::string& what) {
+    if (format_ == ply::Format::kAscii) return read_ascii(what);
+    const size_t n = static_cast<size_t>(ply::type_bytes(t));
     if (pos_ + n > bytes_.size()) throw mesh_error(path_, fmt::format("file ends inside {}", what));
     unsigned char buf[8];
     std::memcpy(buf, bytes_.data() + pos_, n);
     pos_ += n;
-    const bool swap = (format_ == 1) != (std::endian::native == std::endian::little);
+    const bool swap = (format_ == ply::Format::kBinaryLittle) != (std::endian::native == std::endian::little);
     if (swap) std::reverse(buf, buf + n);
     switch (t) {
-      case PlyType::kInt8: { int8_t x; std::memcpy(&x, buf, 1); return x; }
-      case PlyType::kUint8: { uint8_t x; std::memcpy(&x, buf, 1); return x; }
-      case PlyType::kInt16: { int16_t x; std::memcpy(&x, buf, 2); return x; }
-      case PlyType::kUint16: { uint16_t x; std::memcpy(&x, buf, 2); return x; }
-      case PlyType::kInt32: { int32_t x; std::memcpy(&x, buf, 4); return x; }
-      case PlyType::kUint32: { uint32_t x; std::memcpy(&x, buf, 4); return x; }
-      case PlyType::kFloat32: { float x; std::memcpy(&x, buf, 4); return x; }
-      case PlyType::kFloat64: { double x; std::memcpy(&x, buf, 8); return x; }
+      case ply::Type::kInt8: { int8_t x; std::memcpy(&x, buf, 1); return x; }
+      case ply::Type::kUint8: { uint8_t x; std::memcpy(&x, buf, 1); return x; }
+      case ply::Type::kInt16: { int16_t x; std::memcpy(&x, buf, 2); return x; }
+      case ply::Type::kUint16: { uint16_t x; std::memcpy(&x, buf, 2); return x; }
+      case ply::Type::kInt32: { int32_t x; std::memcpy(&x, buf, 4); return x; }
+      case ply::Type::kUint32: { uint32_t x; std::memcpy(&x, buf, 4); return x; }
+      case ply::Type::kFloat32: { float x; std::memcpy(&x, buf, 4); return x; }
+      case ply::Type::kFloat64: { double x; std::memcpy(&x, buf, 8); return x; }
     }
     return 0;
   }
   // ASCII PLY requires one element per line; a line is tokenised lazily.
   void begin_row() {
-    if (format_ != 0) return;
+    if (format_ != ply::Format::kAscii) return;
     tokens_.clear();
     next_token_ = 0;
     while (pos_ < bytes_.size()) {
@@ -182,7 +137,7 @@ class PlyBody {
   }
   void set_line(size_t line) { line_ = line; }
   void end_row(const std::string& what) {
-    if (format_ == 0 && next_token_ != tokens_.size())
+    if (format_ == ply::Format::kAscii && next_token_ != tokens_.size())
       throw mesh_error(path_, fmt::format("line {}: {} has {} values, expected {}", line_, what, tokens_.size(),
                                           next_token_));
   }
@@ -201,7 +156,7 @@ class PlyBody {
   const std::filesystem::path& path_;
   const std::vector<char>& bytes_;
   size_t pos_;
-  int format_;  // 0 ascii, 1 little, 2 big
+  ply::Format format_;
   std::vector<std::string> tokens_;
   size_t next_token_ = 0;
   size_t line_ = 0;
@@ -309,85 +264,31 @@ TriMesh read_obj(const std::filesystem::path& path) {
 }
 
 TriMesh read_ply_mesh(const std::filesystem::path& path) {
-  const auto bytes = read_all(path);
-  // Header: lines up to "end_header".
-  size_t pos = 0;
-  size_t lineno = 0;
-  auto next_line = [&](std::string& line) {
-    if (pos >= bytes.size()) return false;
-    size_t end = pos;
-    while (end < bytes.size() && bytes[end] != '\n') ++end;
-    line.assign(bytes.data() + pos, end - pos);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    pos = std::min(end + 1, bytes.size());
-    ++lineno;
-    return true;
-  };
-  std::string line;
-  if (!next_line(line) || line != "ply") throw mesh_error(path, "not a PLY file (first line is not 'ply')");
-  int format = -1;
-  std::vector<PlyElement> elements;
-  bool ended = false;
-  while (next_line(line)) {
-    std::istringstream ss(line);
-    std::string kw;
-    if (!(ss >> kw)) continue;
-    if (kw == "format") {
-      std::string f, version;
-      ss >> f >> version;
-      if (f == "ascii") format = 0;
-      else if (f == "binary_little_endian") format = 1;
-      else if (f == "binary_big_endian") format = 2;
-      else throw mesh_error(path, fmt::format("header line {}: unknown format '{}'", lineno, f));
-    } else if (kw == "element") {
-      PlyElement e;
-      std::string count;
-      ss >> e.name >> count;
-      if (!parse_long(count, e.count) || e.count < 0)
-        throw mesh_error(path, fmt::format("header line {}: element count '{}' is not a count", lineno, count));
-      elements.push_back(e);
-    } else if (kw == "property") {
-      if (elements.empty()) throw mesh_error(path, fmt::format("header line {}: property before any element", lineno));
-      PlyProperty p;
-      std::string t;
-      ss >> t;
-      if (t == "list") {
-        std::string ct, vt;
-        ss >> ct >> vt >> p.name;
-        p.is_list = true;
-        if (!ply_type_from_name(ct, p.count_type) || !ply_type_from_name(vt, p.type))
-          throw mesh_error(path, fmt::format("header line {}: unknown list types '{} {}'", lineno, ct, vt));
-      } else {
-        ss >> p.name;
-        if (!ply_type_from_name(t, p.type))
-          throw mesh_error(path, fmt::format("header line {}: unknown property type '{}'", lineno, t));
-      }
-      elements.back().props.push_back(p);
-    } else if (kw == "end_header") {
-      ended = true;
-      break;
-    }
+  ply::Header header;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw mesh_error(path, "cannot open mesh file for reading");
+    header = ply::read_header(in, path);
   }
-  if (!ended) throw mesh_error(path, "header has no 'end_header'");
-  if (format < 0) throw mesh_error(path, "header has no 'format' line");
-
-  PlyBody body(path, bytes, pos, format);
-  body.set_line(lineno);
+  const auto bytes = read_all(path);
+  const std::vector<ply::Element>& elements = header.elements;
+  PlyBody body(path, bytes, header.body_offset, header.format);
+  body.set_line(header.lines);
   MeshBuilder b;
   bool have_vertex = false, have_face = false;
   for (const auto& e : elements) {
     const bool is_vertex = e.name == "vertex";
     const bool is_face = e.name == "face";
     int ix = -1, iy = -1, iz = -1, ir = -1, ig = -1, ib = -1, iface = -1;
-    for (size_t k = 0; k < e.props.size(); ++k) {
-      const auto& n = e.props[k].name;
+    for (size_t k = 0; k < e.properties.size(); ++k) {
+      const auto& n = e.properties[k].name;
       if (n == "x") ix = static_cast<int>(k);
       if (n == "y") iy = static_cast<int>(k);
       if (n == "z") iz = static_cast<int>(k);
       if (n == "red" || n == "r") ir = static_cast<int>(k);
       if (n == "green" || n == "g") ig = static_cast<int>(k);
       if (n == "blue" || n == "b") ib = static_cast<int>(k);
-      if ((n == "vertex_indices" || n == "vertex_index") && e.props[k].is_list) iface = static_cast<int>(k);
+      if ((n == "vertex_indices" || n == "vertex_index") && e.properties[k].is_list) iface = static_cast<int>(k);
     }
     if (is_vertex) {
       if (ix < 0 || iy < 0 || iz < 0) throw mesh_error(path, "element 'vertex' lacks one of the properties x, y, z");
@@ -399,11 +300,11 @@ TriMesh read_ply_mesh(const std::filesystem::path& path) {
     }
     const bool colors = is_vertex && ir >= 0 && ig >= 0 && ib >= 0;
     std::vector<int> poly;
-    for (long long row = 0; row < e.count; ++row) {
+    for (uint64_t row = 0; row < e.count; ++row) {
       body.begin_row();
       double xyz[3] = {0, 0, 0}, rgb[3] = {0, 0, 0};
-      for (size_t k = 0; k < e.props.size(); ++k) {
-        const auto& p = e.props[k];
+      for (size_t k = 0; k < e.properties.size(); ++k) {
+        const auto& p = e.properties[k];
         const std::string what = fmt::format("{} {} property '{}'", e.name, row, p.name);
         if (p.is_list) {
           const double count = body.read(p.count_type, what);
@@ -430,7 +331,7 @@ TriMesh read_ply_mesh(const std::filesystem::path& path) {
           if (ki == iy) xyz[1] = x;
           if (ki == iz) xyz[2] = x;
           // Integer colours are 0..255 by convention, float colours 0..1.
-          const double cscale = (p.type == PlyType::kFloat32 || p.type == PlyType::kFloat64) ? 1.0 : 1.0 / 255.0;
+          const double cscale = ply::is_float(p.type) ? 1.0 : 1.0 / 255.0;
           if (ki == ir) rgb[0] = x * cscale;
           if (ki == ig) rgb[1] = x * cscale;
           if (ki == ib) rgb[2] = x * cscale;
