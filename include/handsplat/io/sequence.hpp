@@ -54,7 +54,7 @@ struct HandTrack {
   std::vector<Eigen::Matrix<double, 45, 1>> hand_pose;  // θ  [T][45]
   std::vector<Eigen::Matrix<double, 10, 1>> betas;      // β  [T][10] (a single [10] on disk is repeated)
   // Ground truth only, optional: posed vertices per frame, camera frame ([T, V, 3] float32 .npy on disk).
-  std::vector<Points3> vertices;
+  std::vector<Points3> vertices;         // [T] of [V, 3]
   std::filesystem::path vertices_file;  // empty when none
 
   int num_frames() const { return static_cast<int>(global_orient.size()); }

@@ -21,9 +21,9 @@ inline constexpr int kObjectParams = 6;  // [Φ(3), Γ(3)]
 // Per-frame parameters [T, width] row-major: hands [Φ θ β Γ] (models::kNumParams, the order of
 // HandParams::to_vector), the object [Φ Γ] (kObjectParams).
 struct FrameTrack {
-  int frames = 0;
-  int width = 0;
-  std::vector<double> values;
+  int frames = 0;              // T
+  int width = 0;               // parameters per frame
+  std::vector<double> values;  // [T, width]
 
   double* row(int t) { return values.data() + static_cast<size_t>(t) * width; }
   const double* row(int t) const { return values.data() + static_cast<size_t>(t) * width; }

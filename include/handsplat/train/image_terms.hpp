@@ -71,7 +71,9 @@ class ImageTerms {
   ops::SsimLoss ssim_;
   ops::MaskLoss mask_;
   std::optional<ops::Lpips> lpips_;
-  ocl::DeviceBuffer<float> composite_, v_composite_, ones_;
+  ocl::DeviceBuffer<float> composite_;    // [3, H, W] the render over the background, as the target is composited
+  ocl::DeviceBuffer<float> v_composite_;  // [3, H, W] dL/d(composite)
+  ocl::DeviceBuffer<float> ones_;         // [H, W] all ones: the SSIM weight over the whole image
 };
 
 }  // namespace handsplat::train

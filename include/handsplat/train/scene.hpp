@@ -42,10 +42,10 @@ class SceneRenderer {
  private:
   ocl::Context& ctx_;
   ops::Rasterizer raster_;
-  std::vector<ops::DeviceGaussians> parts_;
-  ops::DeviceGaussians combined_;
-  ops::DeviceGaussianGrads grads_;
-  std::vector<size_t> offsets_;
+  std::vector<ops::DeviceGaussians> parts_;  // one per agent
+  ops::DeviceGaussians combined_;             // the agents' Gaussians concatenated, [sum n_a, ...]
+  ops::DeviceGaussianGrads grads_;            // dL/d(combined_), same shapes
+  std::vector<size_t> offsets_;               // [agents + 1] first Gaussian of each agent in combined_, then the total
 };
 
 }  // namespace handsplat::train

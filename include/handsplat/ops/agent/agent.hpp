@@ -83,14 +83,21 @@ class Agent {
   Heads heads_;
   ocl::Kernel axpy_;
   std::vector<Dense> app_layers_, def_layers_, geo_layers_;
-  ocl::DeviceBuffer<float> xc_, qc_, sc_, v_raw_geo_, v_feats3_;
-  std::vector<ocl::DeviceBuffer<float>> geo_z_, geo_y_;
+  // Canonical Gaussians: quats0_ [n, 4], scales0_ [n, 3], weights0_ [n, K] the initial skinning weights,
+  // prior_ [n, K] τ log of them (the softmax head's offset), ones_ [n] the constant opacity.
   ocl::DeviceBuffer<float> quats0_, scales0_, weights0_, prior_, ones_;
+  // feats_ [3C, n_pad] the triplane samples (feature-major), lbs_ [n, K] the decoded skinning weights,
+  // v_raw_ [F, n_pad] dL/d(a head's raw output), v_feats_ / v_feats2_ / v_feats3_ [3C, n_pad] dL/dfeats of
+  // the appearance, deformation and geometry paths, v_mlp_a_ / v_mlp_b_ [width, n_pad] the hidden layers'
+  // gradients in turn, v_means_tri_ [n, 3] dL/dμ through the triplane sampling.
   ocl::DeviceBuffer<float> feats_, lbs_, v_raw_, v_feats_, v_feats2_, v_mlp_a_, v_mlp_b_, v_means_tri_;
-  std::vector<ocl::DeviceBuffer<float>> app_z_, app_y_, def_z_, def_y_;
-  std::vector<float> A_, Q_;
-  std::vector<double> Ad_, Qd_;
-  float scale_ = 1.f;
+  // Geometry head: xc_ [n, 3], qc_ [n, 4], sc_ [n, 3] the corrected canonical Gaussians, v_raw_geo_ [10, n_pad].
+  ocl::DeviceBuffer<float> xc_, qc_, sc_, v_raw_geo_, v_feats3_;
+  // Per layer: z [out, n_pad] the pre-activation, y [out, n_pad] the output.
+  std::vector<ocl::DeviceBuffer<float>> app_z_, app_y_, def_z_, def_y_, geo_z_, geo_y_;
+  std::vector<float> A_, Q_;      // [K, 12], [K, 4] of the last forward, as the pose kernel takes them
+  std::vector<double> Ad_, Qd_;   // the same in double, for the fold of dL/dQ into dL/dA
+  float scale_ = 1.f;             // an object's uniform scale (cbrt det of its block); 1 for hands
 };
 
 }  // namespace handsplat::ops

@@ -36,8 +36,11 @@ class TriplaneSampler {
   int R_, C_;
   RadixSort sort_;
   ocl::Kernel sample_, backward_points_, ranges_, gather_;
-  ocl::DeviceBuffer<float> box_, weights_;
-  ocl::DeviceBuffer<cl_uint> keys_, vals_, scratch_k_, scratch_v_, ranges_buf_;
+  ocl::DeviceBuffer<float> box_;      // [6]: lo per axis, then (R - 1) / (hi - lo) per axis
+  ocl::DeviceBuffer<float> weights_;  // [n * 12] bilinear weight of each (Gaussian, plane, corner) pair
+  // [n * 12] each: the pairs' texel keys and Gaussian ids, sorted by texel (scratch_*: the sort's buffers)
+  ocl::DeviceBuffer<cl_uint> keys_, vals_, scratch_k_, scratch_v_;
+  ocl::DeviceBuffer<cl_uint> ranges_buf_;  // [3 R R, 2] first and end pair of each texel after the sort
 };
 
 // y = act(W x + b) for Gaussians in the feature-major layout; W [out, in], b [out].
@@ -66,7 +69,8 @@ class Dense {
   int in_, out_;
   bool gelu_;
   ocl::Kernel forward_, grad_z_, backward_x_, partials_, sum_;
-  ocl::DeviceBuffer<float> v_z_, partial_buf_;
+  ocl::DeviceBuffer<float> v_z_;          // [out, n_pad] dL/d(pre-activation)
+  ocl::DeviceBuffer<float> partial_buf_;  // [chunks, out, in + 1] per-chunk dL/dW rows and dL/db
 };
 
 // Posing by K blended transforms (hands: K = 16, LBS; objects: K = 1, rigid). A [K, 12] 3x4 row-major,
@@ -96,7 +100,10 @@ class Pose {
   void upload(ocl::Queue& q, int K, const std::vector<float>& A, const std::vector<float>& Q);
   ocl::Context& ctx_;
   ocl::Kernel forward_, backward_, partials_, sum_;
-  ocl::DeviceBuffer<float> A_, Q_, v_T_, partial_buf_, joint_grads_;
+  ocl::DeviceBuffer<float> A_, Q_;        // [K, 12], [K, 4] as last given to forward
+  ocl::DeviceBuffer<float> v_T_;          // [n, 16] per Gaussian dL/d(blended 3x4 transform, quaternion)
+  ocl::DeviceBuffer<float> partial_buf_;  // [chunks, K, 16] per-chunk sums of w_gk v_T_g
+  ocl::DeviceBuffer<float> joint_grads_;  // [K, 16] dL/dA_k (12) and dL/dQ_k (4)
 };
 
 // Head activations (kernels/agent/heads.cl): feature-major raw [F, n_pad] -> rows [n, F]; backward writes

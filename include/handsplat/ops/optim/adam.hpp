@@ -68,12 +68,12 @@ class Adam {
   const ParamGroup& group(std::string_view name) const;
 
   std::vector<ParamGroup> groups_;
-  size_t total_;
+  size_t total_;  // floats over all groups
   AdamOptions options_;
   int steps_ = 0;
   ocl::Kernel step_, check_;
-  ocl::DeviceBuffer<float> m_, v_;
-  ocl::DeviceBuffer<cl_int> flags_;
+  ocl::DeviceBuffer<float> m_, v_;    // [total_] first and second moments, one per parameter
+  ocl::DeviceBuffer<cl_int> flags_;  // [groups] set by the check kernel when a group's gradient is not finite
 };
 
 }  // namespace handsplat::ops

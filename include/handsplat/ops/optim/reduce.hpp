@@ -19,7 +19,7 @@ class DeviceSum {
   double run(ocl::Kernel& k, ocl::Queue& q, const ocl::DeviceBuffer<float>& x, size_t offset, size_t n);
   ocl::Context& ctx_;
   ocl::Kernel sum_, sum_squares_;
-  ocl::DeviceBuffer<float> partials_;
+  ocl::DeviceBuffer<float> partials_;  // [kMaxGroups] one partial sum per work-group, added on the host
 };
 
 }  // namespace handsplat::ops

@@ -30,7 +30,8 @@ class RadixSort {
   ocl::Context& ctx_;
   ExclusiveScan scan_;
   ocl::Kernel histogram_, scatter_, iota_;
-  ocl::DeviceBuffer<cl_uint> hist_, total_;
+  ocl::DeviceBuffer<cl_uint> hist_;   // [radix, ExclusiveScan::kChunks] digit counts per chunk, scanned in place
+  ocl::DeviceBuffer<cl_uint> total_;  // [1] the scan's total (the key count)
 };
 
 }  // namespace handsplat::ops

@@ -19,7 +19,7 @@ class ExclusiveScan {
  private:
   ocl::Context& ctx_;
   ocl::Kernel sums_, offsets_, apply_;
-  ocl::DeviceBuffer<cl_uint> chunk_sums_;
+  ocl::DeviceBuffer<cl_uint> chunk_sums_;  // [kChunks] each chunk's sum, then its exclusive offset
 };
 
 }  // namespace handsplat::ops
