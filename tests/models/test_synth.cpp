@@ -1,10 +1,13 @@
-// Synthetic generator (host/models/synth/*.cpp): identical files for a seed, masks equal to the
-// rasterizer's ID buffer (re-rendered independently from the ground truth), ground-truth vertices equal
+// Synthetic generator (host/models/synth/*.cpp): identical files for a seed, masks against the posed
+// ground-truth meshes projected by the test itself (and equal to the generator's ID buffer), ground-truth vertices equal
 // to the hand model's output, hands touching the object while they hold it, and an initial estimate
 // that is clearly worse than the truth by default and exact at noise 0.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -15,11 +18,13 @@
 #include "handsplat/models/synth/generator.hpp"
 #include "handsplat/models/synth/mesh_raster.hpp"
 #include "handsplat/models/synth/motion_script.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 namespace io = handsplat::io;
 namespace models = handsplat::models;
 namespace synth = handsplat::models::synth;
+namespace raster = handsplat::raster;
 
 namespace {
 
@@ -51,8 +56,10 @@ std::string read_bytes(const fs::path& p) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
+// A fresh subfolder of this process's temporary folder, which is removed at exit.
 fs::path fresh(const std::string& name) {
-  const auto d = fs::temp_directory_path() / ("handsplat_test_synth_" + std::to_string(::getpid())) / name;
+  static const handsplat::test::TempDir root("test-synth");
+  const fs::path d = root.path() / name;
   fs::remove_all(d);
   return d;
 }
@@ -101,46 +108,101 @@ TEST(Synth, SameSeedSameFiles) {
   EXPECT_LT(s.initial.object->mesh.num_vertices(), s.ground_truth->object->mesh.num_vertices() / 3);
 }
 
-TEST(Synth, MasksAreTheIdBufferOfAnIndependentRender) {
+// Pixels whose centre lies inside a triangle of the mesh projected by the pinhole camera, without
+// depth: the silhouette, computed here with nothing of the generator's rasterizer. `margin` (pixels)
+// moves every edge outward (> 0) or inward (< 0), so that centres within it of an edge, where the
+// rasterizer's tie rule decides, can be left out of a check.
+cv::Mat silhouette(const raster::Camera& cam, const io::Points3& vertices, const io::Faces3& faces, double margin) {
+  cv::Mat out(cam.height, cam.width, CV_8UC1, cv::Scalar(0));
+  std::vector<Eigen::Vector2d> px(static_cast<size_t>(vertices.rows()));
+  std::vector<bool> front(px.size());
+  for (Eigen::Index v = 0; v < vertices.rows(); ++v) {
+    const Eigen::Vector4d x = cam.world_to_camera * Eigen::Vector4d(vertices(v, 0), vertices(v, 1), vertices(v, 2), 1);
+    front[static_cast<size_t>(v)] = x.z() > cam.near;
+    px[static_cast<size_t>(v)] = {cam.fx * x.x() / x.z() + cam.cx, cam.fy * x.y() / x.z() + cam.cy};
+  }
+  for (Eigen::Index f = 0; f < faces.rows(); ++f) {
+    const auto i = static_cast<size_t>(faces(f, 0)), j = static_cast<size_t>(faces(f, 1)), k = static_cast<size_t>(faces(f, 2));
+    if (!front[i] || !front[j] || !front[k]) continue;
+    const Eigen::Vector2d p[3] = {px[i], px[j], px[k]};
+    const double area = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
+    if (std::abs(area) < 1e-12) continue;
+    const double sign = area > 0 ? 1.0 : -1.0;  // either winding: the silhouette ignores facing
+    const int x0 = std::max(0, static_cast<int>(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()}) - 1)));
+    const int x1 = std::min(cam.width - 1, static_cast<int>(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()}) + 1)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()}) - 1)));
+    const int y1 = std::min(cam.height - 1, static_cast<int>(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}) + 1)));
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d q(x + 0.5, y + 0.5);
+        bool inside = true;
+        for (int e = 0; e < 3 && inside; ++e) {
+          const Eigen::Vector2d a = p[e], d = p[(e + 1) % 3] - p[e];
+          const double dist = sign * (d.x() * (q - a).y() - d.y() * (q - a).x()) / d.norm();  // > 0 inside
+          inside = dist >= -margin;
+        }
+        if (inside) out.at<uint8_t>(y, x) = 1;
+      }
+  }
+  return out;
+}
+
+// The masks against the posed ground-truth meshes projected here (silhouette() above, not the
+// generator's rasterizer nor its ID buffer): every mask pixel lies on its agent's silhouette, every
+// pixel well inside an agent's silhouette and off every other agent's is in its mask, masks are
+// exclusive, a hand's mask loses the pixels another agent hides, and each agent is seen.
+TEST(Synth, MasksCoverTheProjectedGroundTruthMeshes) {
   auto opt = small();
-  opt.supersample = 1;  // so that the ID buffer is the rasterizer's own, pixel for pixel
+  opt.supersample = 1;  // masks sampled at pixel centres, like silhouette()
   const auto out = synth::generate_synthetic(opt, right_model(), left_model());
   const io::Sequence& s = out.sequence;
   const auto& gt = *s.ground_truth;
+  const raster::Camera cam = s.intrinsics.camera();
+  // Centres within a hundredth of a pixel of an edge are the rasterizer's tie rule's to decide.
+  constexpr double kEdge = 0.01;
   std::array<int, 3> visible_frames{};
   int occluded_hand_pixels = 0;
   for (int t = 0; t < s.num_frames(); ++t) {
     const auto ts = static_cast<size_t>(t);
-    // Re-render the ground truth meshes: right (id 1), left (2), object (3).
-    std::vector<synth::RasterMesh> meshes(3);
-    meshes[0].vertices = gt.right->vertices[ts];
-    meshes[0].faces = right_model().data().faces;
-    meshes[0].id = 1;
-    meshes[1].vertices = gt.left->vertices[ts];
-    meshes[1].faces = left_model().data().faces;
-    meshes[1].id = 2;
-    meshes[2].vertices = gt.object->posed_vertices(t);
-    meshes[2].faces = gt.object->mesh.faces;
-    meshes[2].id = 3;
-    const auto img = synth::render_meshes(s.intrinsics.camera(), meshes);
+    const io::Points3 verts[3] = {gt.right->vertices[ts], gt.left->vertices[ts], gt.object->posed_vertices(t)};
+    const io::Faces3 faces[3] = {right_model().data().faces, left_model().data().faces, gt.object->mesh.faces};
+    std::array<cv::Mat, 3> loose, strict;
     for (int a = 0; a < 3; ++a) {
-      const cv::Mat& m = s.frames[ts].masks[static_cast<size_t>(a)];
-      ASSERT_EQ(m.type(), CV_8UC1);
-      const cv::Mat want = img.mask(a + 1);
-      EXPECT_EQ(cv::countNonZero(m != want), 0) << "frame " << t << " agent " << a;
-      const cv::Mat from_ids = (out.ids[ts] == a + 1) / 255;
-      EXPECT_EQ(cv::countNonZero(m != from_ids), 0);
-      visible_frames[static_cast<size_t>(a)] += cv::countNonZero(m) > 20;
+      loose[static_cast<size_t>(a)] = silhouette(cam, verts[a], faces[a], kEdge);
+      strict[static_cast<size_t>(a)] = silhouette(cam, verts[a], faces[a], -kEdge);
     }
-    // Occlusion: hand pixels whose hand surface is hidden by another agent are not in its mask.
-    const auto hidden = synth::render_meshes(s.intrinsics.camera(), {meshes[0]});
-    occluded_hand_pixels += cv::countNonZero(hidden.mask(1)) - cv::countNonZero(s.frames[ts].masks[0]);
-    // Masks are exclusive.
+    for (int a = 0; a < 3; ++a) {
+      const auto as = static_cast<size_t>(a);
+      const cv::Mat m = s.frames[ts].masks[as] > 0;
+      ASSERT_EQ(s.frames[ts].masks[as].type(), CV_8UC1);
+      EXPECT_EQ(cv::countNonZero(m & (loose[as] == 0)), 0) << "frame " << t << " agent " << a << ": mask off its mesh";
+      cv::Mat others = cv::Mat::zeros(m.size(), CV_8UC1);
+      for (int b = 0; b < 3; ++b)
+        if (b != a) others |= loose[static_cast<size_t>(b)];
+      const cv::Mat alone = (strict[as] > 0) & (others == 0);
+      EXPECT_EQ(cv::countNonZero(alone & ~m), 0) << "frame " << t << " agent " << a << ": unoccluded pixel missing";
+      visible_frames[as] += cv::countNonZero(m) > 20;
+    }
+    // Occlusion: pixels of the right hand's silhouette that another agent hides are not in its mask.
+    occluded_hand_pixels += cv::countNonZero(strict[0]) - cv::countNonZero(s.frames[ts].masks[0]);
     const cv::Mat sum = s.frames[ts].masks[0] + s.frames[ts].masks[1] + s.frames[ts].masks[2];
-    EXPECT_EQ(cv::countNonZero(sum > 1), 0);
+    EXPECT_EQ(cv::countNonZero(sum > 1), 0) << "frame " << t << ": masks overlap";
   }
   for (int a = 0; a < 3; ++a) EXPECT_GE(visible_frames[static_cast<size_t>(a)], s.num_frames() / 2) << "agent " << a;
   EXPECT_GT(occluded_hand_pixels, 0);
+}
+
+// The masks are the generator's ID buffer: what it writes and what it keeps agree.
+TEST(Synth, MasksAreTheGeneratorsIdBuffer) {
+  auto opt = small(3);
+  opt.supersample = 1;
+  const auto out = synth::generate_synthetic(opt, right_model(), left_model());
+  for (int t = 0; t < out.sequence.num_frames(); ++t)
+    for (int a = 0; a < 3; ++a) {
+      const cv::Mat& m = out.sequence.frames[static_cast<size_t>(t)].masks[static_cast<size_t>(a)];
+      const cv::Mat from_ids = (out.ids[static_cast<size_t>(t)] == a + 1) / 255;
+      EXPECT_EQ(cv::countNonZero(m != from_ids), 0) << "frame " << t << " agent " << a;
+    }
 }
 
 TEST(Synth, GroundTruthIsConsistentAndHandsTouchWhileHolding) {
