@@ -76,7 +76,13 @@ TEST(Evaluation, WorkedExampleByHand) {
   EXPECT_EQ(ev.frames[0].frame, 0);
   EXPECT_TRUE(ev.warnings.empty());
   ASSERT_TRUE(ev.cd && ev.f5 && ev.f10);
-  EXPECT_TRUE(std::isfinite(*ev.cd));
+  // The object's shape after HOLD's similarity ICP of the 3 predicted onto the 4 true points: ICP has no
+  // closed form here, so CD is the value it converges to from its seeded starts (1.0094 cm², measured),
+  // to a relative 1e-6; the F-scores are counts: at 0.5 cm 2 of 3 predicted and 2 of 4 true points have
+  // a partner, F = 4/7; at 1 cm 3 of 3 and 3 of 4, F = 6/7 (in percent).
+  EXPECT_NEAR(*ev.cd, 1.00943841, 1e-6 * 1.00943841);
+  EXPECT_NEAR(*ev.f5, 100.0 * 4 / 7, 1e-4);
+  EXPECT_NEAR(*ev.f10, 100.0 * 6 / 7, 1e-4);
 }
 
 // CD_h is relative to the wrist: moving object and hand together changes nothing; moving the wrist

@@ -235,9 +235,13 @@ TEST(Prediction, ReadBackMatchesWhatWasWritten) {
 TEST(Prediction, InitialEstimateScoresWorseThanTruth) {
   const Evaluation ev = evaluate_initial_estimate(folders().seq, models_dir());
   ASSERT_TRUE(ev.cd_h && ev.mpjpe && ev.cd);
-  EXPECT_GT(*ev.cd_h, 0.1);
-  EXPECT_GT(*ev.mpjpe, 0.1);
-  EXPECT_TRUE(std::isfinite(*ev.cd_h));
+  // The initial estimate is the truth with fixed offsets (make_sequence): Φ turned by 0.05 rad about y,
+  // Γ moved 1 cm along x, other β, and the object 0.05 rad and 5 cm off. A 0.05 rad turn moves joints
+  // 2-10 cm from the wrist by 1-5 mm and β changes the bones: 5.79 mm measured; the object seen from
+  // the moved, turned wrists gives CD_h 27.4 cm². Both are double-precision host computations on fixed
+  // inputs, so they move only with the evaluation itself; 1 % leaves room for summation order.
+  EXPECT_NEAR(*ev.cd_h, 27.3751, 0.01 * 27.3751);
+  EXPECT_NEAR(*ev.mpjpe, 5.79421, 0.01 * 5.79421);
   // The initial object is the same mesh, re-posed: its shape still matches after alignment.
   EXPECT_LT(*ev.cd, 1e-8);
   EXPECT_EQ(ev.frames.size(), static_cast<size_t>(kT));

@@ -16,6 +16,7 @@
 #include "models/hand_test_util.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -23,10 +24,7 @@ namespace {
 using Vec = std::vector<double>;
 
 std::vector<float> random_f(std::mt19937& rng, size_t n, float lo = -1.f, float hi = 1.f) {
-  std::uniform_real_distribution<float> u(lo, hi);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
+  return uniform_vector<float>(rng, n, lo, hi);
 }
 Vec to_d(const std::vector<float>& v) { return Vec(v.begin(), v.end()); }
 
@@ -323,8 +321,9 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   };
   // The pose kernel's dL/dA, dL/dQ are float32 sums over the Gaussians of each joint; chained in double
   // through the fold and the hand's Jacobian, they meet the double reference's central differences
-  // (step 1e-6) up to that float rounding, amplified by the Jacobian: kFloatPoseChain.
-  const test::FdBound kFloatPoseChain{1e-6, 2e-3, 2e-3};
+  // (step 1e-6) up to that float rounding, amplified by the Jacobian: 6e-8 of (1 + |fd|) measured on
+  // PoCL and on rusticl (llvmpipe). kFloatPoseChain allows 50 times that.
+  const test::FdBound kFloatPoseChain{1e-6, 3e-6, 3e-6};
   const auto v0 = p.to_vector();
   Vec x0(models::kNumParams), analytic(models::kNumParams);
   for (int i = 0; i < models::kNumParams; ++i) x0[i] = v0[i], analytic[i] = grad[i];

@@ -178,8 +178,9 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
   };
   // The device gradients are float32 through triplane sampling, two GELU layers per head and the
   // 16-joint blend; against the double reference's central differences (step 1e-6, truncation ~1e-12)
-  // what is left is float rounding, amplified through the chain: kFloatChain, absolute plus relative.
-  const test::FdBound kFloatChain{1e-6, 2e-3, 2e-3};
+  // what is left is float rounding, amplified through the chain: at most 1.4e-6 of (1 + |fd|) measured
+  // on PoCL and on rusticl (llvmpipe). kFloatChain allows 20 times that, absolute plus relative.
+  const test::FdBound kFloatChain{1e-6, 3e-5, 3e-5};
   auto check = [&](Vec& field, const std::vector<float>& grad, const std::string& what) {
     const Vec keep = field;
     auto f = [&](const Vec& x) {

@@ -121,7 +121,11 @@ TEST(LossContact, WristToBoxCentreValueAndGradients) {
       m.left_wrist[t][a] -= h;
       EXPECT_NEAR(r.left_wrist[t][a], (contact_loss(p, opt).value - contact_loss(m, opt).value) / (2 * h), 1e-7);
     }
-  // Point gradients: finite differences in float positions (step 1e-3, the loss is quadratic in them).
+  // Point gradients: finite differences in float positions (step 1e-3). The loss is quadratic in the
+  // box centre, which is linear in the extreme points while the step leaves the same point extreme,
+  // so the difference is exact but for rounding (the float steps are divided out exactly): 7e-9
+  // measured. kPointFd = 1e-7 keeps that margin; a wrong factor in the chain is off by O(0.1).
+  constexpr double kPointFd = 1e-7;
   for (int t = 0; t < 2; ++t)
     for (int i = 0; i < 27; ++i) {
       auto p = in, m = in;
@@ -129,7 +133,7 @@ TEST(LossContact, WristToBoxCentreValueAndGradients) {
       m.object_points[t][i] -= 1e-3f;
       const double fd = (contact_loss(p, opt).value - contact_loss(m, opt).value) /
                         (double(p.object_points[t][i]) - double(m.object_points[t][i]));
-      EXPECT_NEAR(r.object_points[t][i], fd, 2e-3) << "frame " << t << " entry " << i;
+      EXPECT_NEAR(r.object_points[t][i], fd, kPointFd) << "frame " << t << " entry " << i;
     }
 }
 

@@ -99,15 +99,29 @@ TEST_F(Reconstruct, WritesSummaryPredictionAndCurves) {
     ASSERT_TRUE(s["metrics"].contains(stage)) << stage;
     EXPECT_TRUE(s["metrics"][stage]["cd_h"].is_number()) << stage;
   }
+  // The initial estimate's scores involve no training: HOLD's metrics of the bundled sample's first 6
+  // frames, double-precision host code, measured CD_h 46.66 cm² and MPJPE 21.44 mm; to 1 %.
+  EXPECT_NEAR(s["metrics"]["initial"]["cd_h"].get<double>(), 46.66, 0.47);
+  EXPECT_NEAR(s["metrics"]["initial"]["mpjpe"].get<double>(), 21.44, 0.21);
   EXPECT_EQ(s["stages"]["single"]["right"]["iterations_run"], 12);
   EXPECT_EQ(s["stages"]["joint"]["iterations_run"], 10);
   EXPECT_FALSE(s["kernels"].empty());
-  for (const char* stage : {"initial", "single", "joint"}) EXPECT_GT(s["psnr_masked_db"][stage].get<double>(), 5.0);
+  // PSNR inside the masks (psnr_masked_db), the same to 1e-5 dB on PoCL and on rusticl: initial 11.93,
+  // single 12.06, joint 12.10. The initial value renders the untrained agents at the initial poses, so it
+  // depends on initialisation and rendering alone: to 0.05 dB. Stage 1's 12 iterations raise it by 0.13 dB
+  // (at least 0.05 dB here) and stage 2 keeps it (no more than 0.05 dB lower).
+  const auto psnr = [&](const char* stage) { return s["psnr_masked_db"][stage].get<double>(); };
+  EXPECT_NEAR(psnr("initial"), 11.93, 0.05);
+  EXPECT_GT(psnr("single"), psnr("initial") + 0.05);
+  EXPECT_GT(psnr("joint"), psnr("single") - 0.05);
   // Per agent inside its own mask, and the side-by-side pictures of 4 evenly spaced frames (0, 2, 3, 5).
+  // No agent renders worse after training than untrained (measured: every stage at or above the initial
+  // value, the object by 0.004 dB, the right hand by 1.1 dB after stage 2); 0.01 dB of slack.
   for (const char* stage : {"initial", "single", "joint"}) {
     for (const char* agent : {"right", "left", "object"}) {
       ASSERT_TRUE(s["psnr_agent_db"][stage][agent].is_number()) << stage << " " << agent;
-      EXPECT_GT(s["psnr_agent_db"][stage][agent].get<double>(), 3.0) << stage << " " << agent;
+      EXPECT_GT(s["psnr_agent_db"][stage][agent].get<double>(), s["psnr_agent_db"]["initial"][agent].get<double>() - 0.01)
+          << stage << " " << agent;
     }
     EXPECT_TRUE(fs::exists(ref / "diagnostics" / (std::string(stage) + ".png"))) << stage;
     for (int f : {0, 2, 3, 5})
