@@ -19,6 +19,7 @@ add_library(handsplat_raster_types INTERFACE)
 target_link_libraries(handsplat_raster_types INTERFACE Eigen3::Eigen)
 handsplat_layer_headers(handsplat_raster_types INTERFACE raster)
 
+add_subdirectory(plugins)  # modules loaded at run time, not libraries to link
 foreach(area IN ITEMS cl vgg ref io models ops eval train selftest batch view)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})

@@ -8,13 +8,13 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <regex>
 #include <set>
 #include <stdexcept>
 
 #include "handsplat/io/npy.hpp"
+#include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/sequence.hpp"
 
 namespace handsplat::io {
@@ -583,7 +583,7 @@ struct FrameDecoding {
 // A mask or label image as one 8-bit channel, its size checked; false (with the problem added) when unusable.
 bool load_mask_image(const FrameDecoding& d, const fs::path& file, Problems& p, cv::Mat& out) {
   if (file.empty() || !fs::is_regular_file(file)) return false;
-  const cv::Mat raw = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat raw = io::imread(file.string(), cv::IMREAD_UNCHANGED);
   if (raw.empty()) {
     p.add(file, "", "cannot be decoded as an image, expected a PNG mask");
     return false;
@@ -653,7 +653,7 @@ SequenceFrame load_frame(const FrameDecoding& d, int t, const FrameFiles& files,
   fr.image_file = files.image;
   if (!d.load_images) return fr;
   if (!fr.image_file.empty() && fs::is_regular_file(fr.image_file)) {
-    cv::Mat bgr = cv::imread(fr.image_file.string(), cv::IMREAD_COLOR);
+    cv::Mat bgr = io::imread(fr.image_file.string(), cv::IMREAD_COLOR);
     if (bgr.empty()) {
       p.add(fr.image_file, "", "cannot be decoded as an image, expected a PNG or JPG frame");
     } else if (d.sized() && (bgr.cols != d.K.width || bgr.rows != d.K.height)) {
