@@ -8,7 +8,7 @@ foreach(plugin IN ITEMS image_codecs video)
   else()
     add_library(${target} MODULE ${plugin}.cpp)
   endif()
-  target_include_directories(${target} PRIVATE "${PROJECT_SOURCE_DIR}/include")
+  handsplat_layer_headers(${target} PRIVATE io)  # the plugin interface, io/plugins.hpp, and nothing else
   target_link_libraries(${target} PRIVATE handsplat_opencv handsplat_warnings)
   target_link_options(${target} PRIVATE LINKER:--as-needed)
   set_target_properties(${target} PROPERTIES CXX_VISIBILITY_PRESET hidden LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")

@@ -13,6 +13,7 @@
 #include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/plugins.hpp"
 #include "handsplat/io/video.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -20,8 +21,8 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(MediaPlugins, LoadedOnlyWhenNeeded) {
-  const fs::path dir = fs::temp_directory_path() / ("handsplat_plugins_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const test::TempDir tmp = test::TempDir::for_current_test("plugins");
+  const fs::path& dir = tmp.path();
   cv::Mat img(9, 13, CV_8UC3);
   cv::randu(img, 0, 256);
 
@@ -48,7 +49,6 @@ TEST(MediaPlugins, LoadedOnlyWhenNeeded) {
   std::string why;
   const std::vector<cv::Mat> frames(3, img);
   if (write_video(dir / "v.avi", frames, 10.0, &why)) EXPECT_TRUE(plugin::loaded("handsplat_video"));
-  fs::remove_all(dir);
 }
 
 }  // namespace
