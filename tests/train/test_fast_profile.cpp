@@ -51,7 +51,7 @@ TEST(FastProfile, BundledSampleEndToEnd) {
   RecordProperty("cd_h_initial", std::to_string(cd0));
   RecordProperty("cd_h_joint", std::to_string(cd2));
 
-  // Every output the issue lists.
+  // Every output of docs/training.md, "Outputs (`OUT_DIR/`)".
   for (const char* agent : {"right", "left", "object"}) {
     const auto ply = io::read_gaussian_ply(out / "gaussians" / (std::string(agent) + ".ply"));
     EXPECT_EQ(ply.count, 4096u) << agent;

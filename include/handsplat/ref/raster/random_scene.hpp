@@ -1,5 +1,5 @@
 // Seeded random Gaussian scenes shared by the rasterizer tests, benchmarks and `handsplat selftest`: the benchmark
-// distribution of the rasterizer issue (means uniform in the frustum of a 60° camera at depths
+// distribution of docs/rasterizer.md, "Performance" (means uniform in the frustum of a 60° camera at depths
 // 2-6 m, log-scales uniform in [-4, -1.5], opacity logits N(0, 2), random quaternions, RGB or SH).
 #pragma once
 
