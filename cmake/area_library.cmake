@@ -1,6 +1,7 @@
-# handsplat_layer_headers(<target> <PUBLIC|INTERFACE> <area>...): <target> sees the public headers of
-# its own areas, include/handsplat/<area>/, and nothing else of include/: each area is linked into a
-# folder of the build tree that belongs to <target> alone. A target reaches another layer's headers
+# handsplat_layer_headers(<target> <PUBLIC|INTERFACE|PRIVATE> <area>...): <target> sees the public headers
+# of its own areas, include/handsplat/<area>/ (or a single header directly in include/handsplat/, named
+# with its extension), and nothing else of include/: each is linked into a folder of the build tree that
+# belongs to <target> alone. A target reaches another layer's headers
 # only by linking that layer, so an include the layering does not allow fails the build
 # ("handsplat/train/...: No such file") instead of passing unnoticed.
 function(handsplat_layer_headers target scope)

@@ -14,10 +14,11 @@ function(handsplat_register_library target)
   set_property(GLOBAL APPEND PROPERTY HANDSPLAT_LIBRARIES ${target})
 endfunction()
 
-# Camera and Gaussians (include/handsplat/raster/): header-only types every layer from ref up shares.
+# Camera and Gaussians (include/handsplat/raster/) and the render contract the kernels share
+# (include/handsplat/render_contract.h): header-only, every layer from ref up uses them.
 add_library(handsplat_raster_types INTERFACE)
 target_link_libraries(handsplat_raster_types INTERFACE Eigen3::Eigen)
-handsplat_layer_headers(handsplat_raster_types INTERFACE raster)
+handsplat_layer_headers(handsplat_raster_types INTERFACE raster render_contract.h)
 
 add_subdirectory(plugins)  # modules loaded at run time, not libraries to link
 foreach(area IN ITEMS cl vgg ref io models ops eval train selftest batch view)
