@@ -5,8 +5,8 @@
 #include <random>
 
 #include "bench_support.hpp"
-#include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/models/pose_transforms.hpp"
+#include "handsplat/ops/agent/agent_ops.hpp"
 
 namespace handsplat::bench {
 namespace {

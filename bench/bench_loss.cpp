@@ -5,13 +5,13 @@
 #include <random>
 
 #include "bench_support.hpp"
-#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/cl/buffer.hpp"
 #include "handsplat/ops/loss/gaussian_reg.hpp"
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ops/optim/adam.hpp"
+#include "handsplat/ref/random_inputs.hpp"
 
 namespace handsplat::bench {
 namespace {
@@ -73,7 +73,8 @@ void BM_MaskLoss(benchmark::State& state) {
   const int s = static_cast<int>(side(state));
   Images im(ctx, q, s, s);
   ops::MaskLoss loss(ctx);
-  device_loop(state, profiler, q, [&] { loss.forward_backward(q, im.pred, im.gt, im.mask, im.umask, 3, s, s, im.grad); });
+  device_loop(state, profiler, q,
+              [&] { loss.forward_backward(q, im.pred, im.gt, im.mask, im.umask, 3, s, s, im.grad); });
   state.SetItemsProcessed(state.iterations() * s * s);
   state.SetBytesProcessed(state.iterations() * s * s * 3 * 6 * 4);  // pred, gt, grad r/w, 2 terms written
   label_device(state);

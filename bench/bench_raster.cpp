@@ -105,12 +105,16 @@ void run(benchmark::State& state, bool backward, bool deterministic = false,
   const double evaluations = std::accumulate(counts.begin(), counts.end(), 0.0);
   state.counters["pairs"] = static_cast<double>(f.pairs);
   state.counters["evals_per_px"] = evaluations / static_cast<double>(P);
-  state.counters["project_ms"] = stage_ms(timings, {"project_gaussians"}) / it - (backward ? stage_ms(timings, {"project_gaussians_backward"}) / it : 0);
+  state.counters["project_ms"] = stage_ms(timings, {"project_gaussians"}) / it -
+                                 (backward ? stage_ms(timings, {"project_gaussians_backward"}) / it : 0);
   state.counters["sort_ms"] = stage_ms(timings, {"radix_", "scan_", "iota", "gather_", "emit_", "tile_ranges"}) / it;
   state.counters["forward_ms"] = stage_ms(timings, {"rasterize_forward"}) / it;
-  if (backward) state.counters["backward_ms"] = stage_ms(timings, {"rasterize_backward", "project_gaussians_backward"}) / it;
-  state.counters["gaussians_per_s"] = benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["keys_per_s"] = benchmark::Counter(static_cast<double>(f.pairs), benchmark::Counter::kIsIterationInvariantRate);
+  if (backward)
+    state.counters["backward_ms"] = stage_ms(timings, {"rasterize_backward", "project_gaussians_backward"}) / it;
+  state.counters["gaussians_per_s"] =
+      benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["keys_per_s"] =
+      benchmark::Counter(static_cast<double>(f.pairs), benchmark::Counter::kIsIterationInvariantRate);
   state.counters["evals_per_s"] = benchmark::Counter(evaluations, benchmark::Counter::kIsIterationInvariantRate);
   // The single-threaded reference takes minutes beyond 100k Gaussians at 512²: time it up to there.
   if (!backward && n <= 100'000 && res <= 512) {
@@ -164,7 +168,8 @@ void BM_RadixSort(benchmark::State& state) {
     profiler.clear();
     state.SetIterationTime(stage_ms(t, {"radix_", "scan_"}) / 1e3);
   }
-  state.counters["keys_per_s"] = benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["keys_per_s"] =
+      benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
   state.SetLabel(context().info().name + (state.range(2) == 1 ? " (local digit tables)" : " (global digit tables)"));
 }
 
@@ -177,9 +182,21 @@ void sizes(benchmark::internal::Benchmark* b) {
     for (int64_t res : {256, 512, 1024}) b->Args({n, res});
 }
 
-BENCHMARK(BM_RasterForward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
-BENCHMARK(BM_RasterForwardBackward)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
-BENCHMARK(BM_RasterForwardBackwardDeterministic)->Apply(sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterForward)
+    ->Apply(sizes)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterForwardBackward)
+    ->Apply(sizes)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterForwardBackwardDeterministic)
+    ->Apply(sizes)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(smoke() ? 0.01 : 0.5);
 
 void shape_sizes(benchmark::internal::Benchmark* b) {
   for (int64_t shape : {1, 2}) {
@@ -191,16 +208,29 @@ void shape_sizes(benchmark::internal::Benchmark* b) {
     b->Args({100'000, 512, shape});
   }
 }
-BENCHMARK(BM_RasterShapeForward)->Apply(shape_sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
-BENCHMARK(BM_RasterShapeForwardBackward)->Apply(shape_sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterShapeForward)
+    ->Apply(shape_sizes)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RasterShapeForwardBackward)
+    ->Apply(shape_sizes)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(smoke() ? 0.01 : 0.5);
 
 void sort_sizes(benchmark::internal::Benchmark* b) {
   // Global then local for each size, so the two run side by side.
-  for (auto [n, bits] : smoke() ? std::vector<std::pair<int64_t, int64_t>>{{5000, 32}}
-                                : std::vector<std::pair<int64_t, int64_t>>{{1'000'000, 32}, {4'000'000, 10}, {27'000'000, 10}})
+  for (auto [n, bits] :
+       smoke() ? std::vector<std::pair<int64_t, int64_t>>{{5000, 32}}
+               : std::vector<std::pair<int64_t, int64_t>>{{1'000'000, 32}, {4'000'000, 10}, {27'000'000, 10}})
     for (int64_t local : {0, 1}) b->Args({n, bits, local});
 }
-BENCHMARK(BM_RadixSort)->Apply(sort_sizes)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(smoke() ? 0.01 : 0.5);
+BENCHMARK(BM_RadixSort)
+    ->Apply(sort_sizes)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(smoke() ? 0.01 : 0.5);
 
 }  // namespace
 }  // namespace handsplat::bench

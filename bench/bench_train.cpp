@@ -76,7 +76,6 @@ double peak_rss_mib() {
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
 
-
 fs::path sequence_dir(int size) {
   if (size == 256) return source_dir() / "data" / "sample";
   const fs::path dir = temp_root() / ("synth_" + std::to_string(size));

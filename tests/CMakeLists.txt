@@ -70,7 +70,7 @@ function(handsplat_oclgrind_test name filter)
                        ENVIRONMENT "HANDSPLAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};HANDSPLAT_DEVICE=;XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/oclgrind_cache/${cache_tag}")
 endfunction()
 
-foreach(area IN ITEMS cl ref io models ops eval train batch cli tools view)
+foreach(area IN ITEMS cl ref io models ops eval train batch cli tools view style)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})
   endif()

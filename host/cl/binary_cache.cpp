@@ -90,7 +90,8 @@ std::optional<std::vector<unsigned char>> BinaryCache::load(const std::string& k
   return data;
 }
 
-void BinaryCache::store(const std::string& key, std::string_view identity, const std::vector<unsigned char>& binary) const {
+void BinaryCache::store(const std::string& key, std::string_view identity,
+                        const std::vector<unsigned char>& binary) const {
   if (binary.empty()) return;
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);

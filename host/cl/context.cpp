@@ -32,7 +32,8 @@ cl::Program Context::program(const std::string& file, const std::string& options
   return build(file, kernel_source(file), options);
 }
 
-cl::Program Context::program_from_source(const std::string& name, const std::string& source, const std::string& options) {
+cl::Program Context::program_from_source(const std::string& name, const std::string& source,
+                                         const std::string& options) {
   return build(name, inline_includes(name, source), options);
 }
 

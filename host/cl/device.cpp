@@ -63,7 +63,8 @@ std::string format_mib(cl_ulong bytes) { return fmt::format("{:.0f} MiB", static
 std::string list_for_error(const std::vector<DeviceHandle>& devices) {
   if (devices.empty()) return "  (no OpenCL device found: is an ICD such as pocl-opencl-icd installed?)\n";
   std::string s;
-  for (const auto& d : devices) s += fmt::format("  {}  {} [{}] ({})\n", d.info.id(), d.info.name, d.info.type, d.info.platform_name);
+  for (const auto& d : devices)
+    s += fmt::format("  {}  {} [{}] ({})\n", d.info.id(), d.info.name, d.info.type, d.info.platform_name);
   return s;
 }
 
@@ -76,11 +77,16 @@ bool DeviceInfo::has_extension(const std::string& ext) const {
 std::string DeviceInfo::id() const { return fmt::format("{}:{}", platform_index, device_index); }
 
 const std::vector<std::string>& extensions_of_interest() {
-  static const std::vector<std::string> kExtensions = {
-      "cl_ext_float_atomics",         "cl_khr_global_int32_base_atomics", "cl_khr_local_int32_base_atomics",
-      "cl_khr_int64_base_atomics",    "cl_khr_fp64",                      "cl_khr_fp16",
-      "cl_khr_subgroups",             "cl_intel_subgroups",               "cl_khr_subgroup_shuffle",
-      "cl_khr_work_group_uniform_arithmetic"};
+  static const std::vector<std::string> kExtensions = {"cl_ext_float_atomics",
+                                                       "cl_khr_global_int32_base_atomics",
+                                                       "cl_khr_local_int32_base_atomics",
+                                                       "cl_khr_int64_base_atomics",
+                                                       "cl_khr_fp64",
+                                                       "cl_khr_fp16",
+                                                       "cl_khr_subgroups",
+                                                       "cl_intel_subgroups",
+                                                       "cl_khr_subgroup_shuffle",
+                                                       "cl_khr_work_group_uniform_arithmetic"};
   return kExtensions;
 }
 
@@ -158,7 +164,8 @@ std::string describe_devices(const std::vector<DeviceHandle>& devices) {
     s += fmt::format("    vendor / driver     {} / {}\n", i.vendor, i.driver_version);
     s += fmt::format("    version             {}; {}\n", i.device_version, i.opencl_c_version);
     s += fmt::format("    compute units       {} @ {} MHz\n", i.compute_units, i.max_clock_mhz);
-    s += fmt::format("    global memory       {} (max allocation {})\n", format_mib(i.global_mem_bytes), format_mib(i.max_alloc_bytes));
+    s += fmt::format("    global memory       {} (max allocation {})\n", format_mib(i.global_mem_bytes),
+                     format_mib(i.max_alloc_bytes));
     s += fmt::format("    local memory        {} KiB\n", i.local_mem_bytes / 1024);
     s += fmt::format("    max work-group size {}\n", i.max_work_group_size);
     s += fmt::format("    float vector width  {} (preferred)\n", i.preferred_float_vector_width);

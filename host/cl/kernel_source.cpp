@@ -46,7 +46,9 @@ void expand(std::string_view file, std::string_view text, std::set<std::string>&
       std::string target = m[1].str();
       const embedded::EmbeddedFile* inc = find_file(dirname(file) + target);
       if (!inc) inc = find_file(target);
-      if (!inc) throw std::runtime_error(fmt::format("kernels/{}:{}: included file \"{}\" is not in kernels/", file, line_no, target));
+      if (!inc)
+        throw std::runtime_error(
+            fmt::format("kernels/{}:{}: included file \"{}\" is not in kernels/", file, line_no, target));
       if (seen.insert(std::string(inc->path)).second) expand(inc->path, inc->text, seen, out, depth + 1);
       out += fmt::format("#line {} \"{}\"\n", line_no + 1, file);
     } else {

@@ -42,13 +42,15 @@ extern "C" void on_interrupt(int) {
 
 void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action) {
   auto o = std::make_shared<ReconstructCliOptions>();
-  auto* cmd = app.add_subcommand("reconstruct",
-                                 "Reconstruct both hands and the object of a sequence as 3D Gaussian splats (two stages)");
+  auto* cmd = app.add_subcommand(
+      "reconstruct", "Reconstruct both hands and the object of a sequence as 3D Gaussian splats (two stages)");
   cmd->add_option("SEQ_DIR", o->sequence, "Sequence folder (docs/sequence_format.md); default: the bundled sample")
       ->check(CLI::ExistingDirectory);
   cmd->add_option("--out", o->out, "Output folder (default: out/<sequence name>)");
-  auto* config = cmd->add_option("--config", o->config, "Configuration file (JSON, docs/training.md)")->check(CLI::ExistingFile);
-  cmd->add_option("--profile", o->profile, "Built-in configuration: paper, released or fast (default: fast for the bundled sample, else paper)")
+  auto* config =
+      cmd->add_option("--config", o->config, "Configuration file (JSON, docs/training.md)")->check(CLI::ExistingFile);
+  cmd->add_option("--profile", o->profile,
+                  "Built-in configuration: paper, released or fast (default: fast for the bundled sample, else paper)")
       ->excludes(config);
   cmd->add_flag("--resume", o->resume, "Continue the run in --out from its last checkpoints");
   cmd->add_flag("--print-config", o->print_config, "Print the effective configuration as JSON and exit");
@@ -61,10 +63,12 @@ void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action) 
   cmd->callback([o, &global, &action] {
     action = [o, &global] {
       const bool sample = o->sequence.empty();
-      const std::filesystem::path seq = sample ? std::filesystem::path(kSampleSequence) : std::filesystem::path(o->sequence);
+      const std::filesystem::path seq =
+          sample ? std::filesystem::path(kSampleSequence) : std::filesystem::path(o->sequence);
       std::filesystem::path name = std::filesystem::absolute(seq).lexically_normal();
       if (name.filename().empty()) name = name.parent_path();
-      const std::filesystem::path out = o->out.empty() ? std::filesystem::path("out") / name.filename() : std::filesystem::path(o->out);
+      const std::filesystem::path out =
+          o->out.empty() ? std::filesystem::path("out") / name.filename() : std::filesystem::path(o->out);
       train::TrainConfig cfg;
       if (!o->config.empty()) {
         cfg = train::load_config(o->config);
@@ -84,8 +88,8 @@ void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action) 
         return 0;
       }
       if (sample && !std::filesystem::exists(seq / "sequence.json"))
-        throw std::runtime_error(fmt::format("{}: the bundled sample is missing (run from the repository root, or give SEQ_DIR)",
-                                             seq.string()));
+        throw std::runtime_error(fmt::format(
+            "{}: the bundled sample is missing (run from the repository root, or give SEQ_DIR)", seq.string()));
       train::ReconstructOptions ro;
       ro.sequence_dir = seq;
       ro.out_dir = out;
@@ -101,8 +105,8 @@ void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action) 
         train::reconstruct(ro);
         fmt::print("Look at it in the browser: handsplat view {}\n", out.string());
       } catch (const train::Interrupted& e) {
-        fmt::print(stderr, "handsplat: interrupted: {}\nContinue with: handsplat reconstruct {} --out {} --resume\n", e.what(),
-                   seq.string(), out.string());
+        fmt::print(stderr, "handsplat: interrupted: {}\nContinue with: handsplat reconstruct {} --out {} --resume\n",
+                   e.what(), seq.string(), out.string());
         return 130;
       }
       return 0;

@@ -70,8 +70,11 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
 
   const size_t P = static_cast<size_t>(img.width) * img.height;
   io::write_exr(a.out, img.width, img.height,
-                {{"R", img.color.data()}, {"G", img.color.data() + P}, {"B", img.color.data() + 2 * P},
-                 {"A", img.alpha.data()}, {"Z", img.depth.data()}});
+                {{"R", img.color.data()},
+                 {"G", img.color.data() + P},
+                 {"B", img.color.data() + 2 * P},
+                 {"A", img.alpha.data()},
+                 {"Z", img.depth.data()}});
   if (!a.png.empty()) {
     std::vector<float> rgb(P * 3);
     for (size_t p = 0; p < P; ++p)
@@ -79,7 +82,8 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
     io::write_png(a.png, img.width, img.height, 3, rgb.data());
   }
   fmt::print("rendered {} Gaussians ({} tile pairs) at {}x{} on {} ({} shape) in {:.1f} ms -> {}\n", gaussians.size(),
-             frame.pairs, img.width, img.height, ctx.info().name, ops::shape_name(rasterizer.options().shape), ms, a.out);
+             frame.pairs, img.width, img.height, ctx.info().name, ops::shape_name(rasterizer.options().shape), ms,
+             a.out);
 
   if (!weights.empty()) {
     std::vector<float> planar(P * 3);
@@ -100,8 +104,10 @@ int run_render(const RenderArgs& a, const GlobalOptions& global) {
 void register_render(CLI::App& app, GlobalOptions& global, Action& action) {
   auto args = std::make_shared<RenderArgs>();
   auto* cmd = app.add_subcommand("render", "Render a standard 3DGS PLY to EXR (R, G, B, A, Z) and PNG");
-  cmd->add_option("scene", args->scene, "3DGS PLY (binary little-endian, as the reference implementation writes)")->required();
-  cmd->add_option("--camera", args->camera, "Camera JSON: width, height, fx, fy, cx, cy, world_to_camera, near?")->required();
+  cmd->add_option("scene", args->scene, "3DGS PLY (binary little-endian, as the reference implementation writes)")
+      ->required();
+  cmd->add_option("--camera", args->camera, "Camera JSON: width, height, fx, fy, cx, cy, world_to_camera, near?")
+      ->required();
   cmd->add_option("--out", args->out, "Output EXR")->required();
   cmd->add_option("--png", args->png, "Also write an 8-bit PNG of the colour");
   cmd->add_option("--background", args->background, "Background colour R,G,B")->default_str("0,0,0");

@@ -11,8 +11,8 @@
 namespace handsplat::cli {
 
 void register_selftest(CLI::App& app, GlobalOptions& global, Action& action) {
-  auto* cmd = app.add_subcommand("selftest",
-                                 "Check this device's kernels against the built-in C++ references; exit 1 on any failure");
+  auto* cmd = app.add_subcommand(
+      "selftest", "Check this device's kernels against the built-in C++ references; exit 1 on any failure");
   auto options = std::make_shared<selftest::Options>();
   cmd->add_option("--device", global.device, "OpenCL device (P:D or part of a name)")->envname("HANDSPLAT_DEVICE");
   cmd->add_flag("--quick", options->quick, "Only the smallest case of each kernel");

@@ -53,7 +53,8 @@ void register_synth(CLI::App& app, GlobalOptions& /*global*/, Action& action) {
   cmd->add_option("--seed", args->seed, "Random seed (same seed, same files)");
   cmd->add_option("--noise", args->noise, "Noise level of the initial estimate (0 = exact, 1 = default)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--models", args->models, "Folder holding procedural_right/ and procedural_left/ (default: data/models)");
+  cmd->add_option("--models", args->models,
+                  "Folder holding procedural_right/ and procedural_left/ (default: data/models)");
   cmd->add_option("--supersample", args->supersample, "Anti-aliasing factor of the mesh rasterizer")
       ->check(CLI::Range(1, 8));
   cmd->add_option("--shading", args->shading,

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-
 #include <functional>
 #include <string>
 
@@ -11,7 +10,7 @@ namespace handsplat::cli {
 
 // Options every device-using command shares.
 struct GlobalOptions {
-  std::string device;    // --device / HANDSPLAT_DEVICE
+  std::string device;   // --device / HANDSPLAT_DEVICE
   bool timing = false;  // render --timing: print per-kernel device time at the end
 };
 

@@ -33,7 +33,8 @@ int main(int argc, char** argv) {
   } catch (const handsplat::ocl::ClError& e) {
     fmt::print(stderr, "handsplat: OpenCL error: {}\n", e.what());
   } catch (const cl::Error& e) {
-    fmt::print(stderr, "handsplat: OpenCL error: {}: {} ({})\n", e.what(), handsplat::ocl::error_name(e.err()), e.err());
+    fmt::print(stderr, "handsplat: OpenCL error: {}: {} ({})\n", e.what(), handsplat::ocl::error_name(e.err()),
+               e.err());
   } catch (const std::exception& e) {
     fmt::print(stderr, "handsplat: error: {}\n", e.what());
   }

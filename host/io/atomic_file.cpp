@@ -20,9 +20,8 @@ fs::path temp_path_beside(const fs::path& path) {
   // pid + counter keep concurrent writers (processes and threads) apart; the same folder keeps rename atomic
   // (no cross-device move); the leading dot hides leftovers from globbing readers.
   static std::atomic<unsigned> counter{0};
-  return path.parent_path() /
-         fmt::format(".{}.tmp{}_{}{}", path.filename().string(), static_cast<long>(::getpid()), counter++,
-                     path.extension().string());
+  return path.parent_path() / fmt::format(".{}.tmp{}_{}{}", path.filename().string(), static_cast<long>(::getpid()),
+                                          counter++, path.extension().string());
 }
 
 void write_atomically(const fs::path& path, const std::function<void(const fs::path& tmp)>& write) {

@@ -50,9 +50,9 @@ double decode(const unsigned char* p, ply::Type type, bool swap) {
     std::memcpy(b, p, n);
   }
   using Loader = double (*)(const unsigned char*);
-  static constexpr Loader kLoaders[] = {load_as_double<int8_t>,  load_as_double<uint8_t>, load_as_double<int16_t>,
+  static constexpr Loader kLoaders[] = {load_as_double<int8_t>,   load_as_double<uint8_t>, load_as_double<int16_t>,
                                         load_as_double<uint16_t>, load_as_double<int32_t>, load_as_double<uint32_t>,
-                                        load_as_double<float>,   load_as_double<double>};
+                                        load_as_double<float>,    load_as_double<double>};
   return kLoaders[t < 7 ? t : 7](b);
 }
 

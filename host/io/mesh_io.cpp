@@ -48,9 +48,9 @@ void write_mesh_file(const std::filesystem::path& path, const std::string& bytes
 }
 
 struct MeshBuilder {
-  std::vector<double> v;      // x y z per vertex
-  std::vector<double> c;      // r g b per vertex (may stay empty)
-  std::vector<int> f;         // i j k per triangle
+  std::vector<double> v;  // x y z per vertex
+  std::vector<double> c;  // r g b per vertex (may stay empty)
+  std::vector<int> f;     // i j k per triangle
   TriMesh finish() const {
     TriMesh m;
     const auto nv = static_cast<Eigen::Index>(v.size() / 3);
@@ -107,14 +107,46 @@ class PlyBody {
     const bool swap = (format_ == ply::Format::kBinaryLittle) != (std::endian::native == std::endian::little);
     if (swap) std::reverse(buf, buf + n);
     switch (t) {
-      case ply::Type::kInt8: { int8_t x; std::memcpy(&x, buf, 1); return x; }
-      case ply::Type::kUint8: { uint8_t x; std::memcpy(&x, buf, 1); return x; }
-      case ply::Type::kInt16: { int16_t x; std::memcpy(&x, buf, 2); return x; }
-      case ply::Type::kUint16: { uint16_t x; std::memcpy(&x, buf, 2); return x; }
-      case ply::Type::kInt32: { int32_t x; std::memcpy(&x, buf, 4); return x; }
-      case ply::Type::kUint32: { uint32_t x; std::memcpy(&x, buf, 4); return x; }
-      case ply::Type::kFloat32: { float x; std::memcpy(&x, buf, 4); return x; }
-      case ply::Type::kFloat64: { double x; std::memcpy(&x, buf, 8); return x; }
+      case ply::Type::kInt8: {
+        int8_t x;
+        std::memcpy(&x, buf, 1);
+        return x;
+      }
+      case ply::Type::kUint8: {
+        uint8_t x;
+        std::memcpy(&x, buf, 1);
+        return x;
+      }
+      case ply::Type::kInt16: {
+        int16_t x;
+        std::memcpy(&x, buf, 2);
+        return x;
+      }
+      case ply::Type::kUint16: {
+        uint16_t x;
+        std::memcpy(&x, buf, 2);
+        return x;
+      }
+      case ply::Type::kInt32: {
+        int32_t x;
+        std::memcpy(&x, buf, 4);
+        return x;
+      }
+      case ply::Type::kUint32: {
+        uint32_t x;
+        std::memcpy(&x, buf, 4);
+        return x;
+      }
+      case ply::Type::kFloat32: {
+        float x;
+        std::memcpy(&x, buf, 4);
+        return x;
+      }
+      case ply::Type::kFloat64: {
+        double x;
+        std::memcpy(&x, buf, 8);
+        return x;
+      }
     }
     return 0;
   }
@@ -138,8 +170,8 @@ class PlyBody {
   void set_line(size_t line) { line_ = line; }
   void end_row(const std::string& what) {
     if (format_ == ply::Format::kAscii && next_token_ != tokens_.size())
-      throw mesh_error(path_, fmt::format("line {}: {} has {} values, expected {}", line_, what, tokens_.size(),
-                                          next_token_));
+      throw mesh_error(path_,
+                       fmt::format("line {}: {} has {} values, expected {}", line_, what, tokens_.size(), next_token_));
   }
 
  private:
@@ -187,8 +219,8 @@ void validate_mesh(const TriMesh& mesh, const std::string& what) {
   }
   if (mesh.colors.rows() != 0) {
     if (mesh.colors.rows() != nv)
-      throw std::runtime_error(
-          fmt::format("{}: mesh has {} colours for {} vertices, expected one per vertex", what, mesh.colors.rows(), nv));
+      throw std::runtime_error(fmt::format("{}: mesh has {} colours for {} vertices, expected one per vertex", what,
+                                           mesh.colors.rows(), nv));
     if (!mesh.colors.allFinite()) throw std::runtime_error(fmt::format("{}: a vertex colour is not finite", what));
   }
 }
@@ -219,8 +251,8 @@ TriMesh read_obj(const std::filesystem::path& path) {
     if (tag == "v") {
       // x y z, x y z w (w ignored: exporters write 1), or the common colour extension x y z r g b.
       if (tok.size() != 3 && tok.size() != 4 && tok.size() != 6)
-        throw mesh_error(path, fmt::format("line {}: 'v' has {} values, expected 3 (x y z) or 6 (x y z r g b)",
-                                           lineno, tok.size()));
+        throw mesh_error(
+            path, fmt::format("line {}: 'v' has {} values, expected 3 (x y z) or 6 (x y z r g b)", lineno, tok.size()));
       double x[6] = {0, 0, 0, 0, 0, 0};
       const size_t n = tok.size() == 6 ? 6 : 3;
       for (size_t k = 0; k < tok.size(); ++k) {
@@ -249,8 +281,8 @@ TriMesh read_obj(const std::filesystem::path& path) {
         // OBJ indices are 1-based; negative ones count back from the last vertex read so far.
         const long long zero_based = id > 0 ? id - 1 : nv + id;
         if (zero_based < 0 || zero_based >= nv)
-          throw mesh_error(path, fmt::format("line {}: face index {} out of range, {} vertices defined so far", lineno,
-                                             id, nv));
+          throw mesh_error(
+              path, fmt::format("line {}: face index {} out of range, {} vertices defined so far", lineno, id, nv));
         poly.push_back(static_cast<int>(zero_based));
       }
       b.add_polygon(poly);
@@ -363,7 +395,8 @@ void write_obj(const std::filesystem::path& path, const TriMesh& mesh) {
   std::string out = "# handsplat mesh\n";
   for (int i = 0; i < mesh.num_vertices(); ++i) {
     out += fmt::format("v {:.9g} {:.9g} {:.9g}", mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2));
-    if (mesh.has_colors()) out += fmt::format(" {:.6g} {:.6g} {:.6g}", mesh.colors(i, 0), mesh.colors(i, 1), mesh.colors(i, 2));
+    if (mesh.has_colors())
+      out += fmt::format(" {:.6g} {:.6g} {:.6g}", mesh.colors(i, 0), mesh.colors(i, 1), mesh.colors(i, 2));
     out += '\n';
   }
   for (int f = 0; f < mesh.num_faces(); ++f)
@@ -394,7 +427,8 @@ void write_ply_mesh(const std::filesystem::path& path, const TriMesh& mesh, PlyE
     } else {
       out += fmt::format("{:.9g} {:.9g} {:.9g}", mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2));
       if (mesh.has_colors())
-        out += fmt::format(" {} {} {}", to_byte(mesh.colors(i, 0)), to_byte(mesh.colors(i, 1)), to_byte(mesh.colors(i, 2)));
+        out += fmt::format(" {} {} {}", to_byte(mesh.colors(i, 0)), to_byte(mesh.colors(i, 1)),
+                           to_byte(mesh.colors(i, 2)));
       out += '\n';
     }
   }

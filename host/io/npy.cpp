@@ -26,24 +26,36 @@ static_assert(std::endian::native == std::endian::little, "npy I/O assumes a lit
 
 size_t element_size(NpyDtype d) {
   switch (d) {
-    case NpyDtype::kFloat32: return 4;
-    case NpyDtype::kFloat64: return 8;
-    case NpyDtype::kInt32: return 4;
-    case NpyDtype::kInt64: return 8;
-    case NpyDtype::kUint8: return 1;
-    case NpyDtype::kBool: return 1;
+    case NpyDtype::kFloat32:
+      return 4;
+    case NpyDtype::kFloat64:
+      return 8;
+    case NpyDtype::kInt32:
+      return 4;
+    case NpyDtype::kInt64:
+      return 8;
+    case NpyDtype::kUint8:
+      return 1;
+    case NpyDtype::kBool:
+      return 1;
   }
   return 0;
 }
 
 const char* descr_of(NpyDtype d) {
   switch (d) {
-    case NpyDtype::kFloat32: return "<f4";
-    case NpyDtype::kFloat64: return "<f8";
-    case NpyDtype::kInt32: return "<i4";
-    case NpyDtype::kInt64: return "<i8";
-    case NpyDtype::kUint8: return "|u1";
-    case NpyDtype::kBool: return "|b1";
+    case NpyDtype::kFloat32:
+      return "<f4";
+    case NpyDtype::kFloat64:
+      return "<f8";
+    case NpyDtype::kInt32:
+      return "<i4";
+    case NpyDtype::kInt64:
+      return "<i8";
+    case NpyDtype::kUint8:
+      return "|u1";
+    case NpyDtype::kBool:
+      return "|b1";
   }
   return "";
 }
@@ -186,12 +198,18 @@ void write_typed(const std::filesystem::path& path, const std::vector<int64_t>& 
 
 const char* npy_dtype_name(NpyDtype dtype) {
   switch (dtype) {
-    case NpyDtype::kFloat32: return "float32";
-    case NpyDtype::kFloat64: return "float64";
-    case NpyDtype::kInt32: return "int32";
-    case NpyDtype::kInt64: return "int64";
-    case NpyDtype::kUint8: return "uint8";
-    case NpyDtype::kBool: return "bool";
+    case NpyDtype::kFloat32:
+      return "float32";
+    case NpyDtype::kFloat64:
+      return "float64";
+    case NpyDtype::kInt32:
+      return "int32";
+    case NpyDtype::kInt64:
+      return "int64";
+    case NpyDtype::kUint8:
+      return "uint8";
+    case NpyDtype::kBool:
+      return "bool";
   }
   return "?";
 }
@@ -228,12 +246,24 @@ std::vector<double> NpyArray::to_double(bool allow_nonfinite) const {
   for (int64_t i = 0; i < n; ++i) {
     double v = 0;
     switch (dtype) {
-      case NpyDtype::kFloat32: v = load_le<float>(p + 4 * i); break;
-      case NpyDtype::kFloat64: v = load_le<double>(p + 8 * i); break;
-      case NpyDtype::kInt32: v = load_le<int32_t>(p + 4 * i); break;
-      case NpyDtype::kInt64: v = static_cast<double>(load_le<int64_t>(p + 8 * i)); break;
-      case NpyDtype::kUint8: v = p[i]; break;
-      case NpyDtype::kBool: v = p[i] ? 1.0 : 0.0; break;
+      case NpyDtype::kFloat32:
+        v = load_le<float>(p + 4 * i);
+        break;
+      case NpyDtype::kFloat64:
+        v = load_le<double>(p + 8 * i);
+        break;
+      case NpyDtype::kInt32:
+        v = load_le<int32_t>(p + 4 * i);
+        break;
+      case NpyDtype::kInt64:
+        v = static_cast<double>(load_le<int64_t>(p + 8 * i));
+        break;
+      case NpyDtype::kUint8:
+        v = p[i];
+        break;
+      case NpyDtype::kBool:
+        v = p[i] ? 1.0 : 0.0;
+        break;
     }
     if (!allow_nonfinite && !std::isfinite(v))
       fail(path, fmt::format("element {} of {} is {} (expected finite values)", i, shape_string(), v));
@@ -253,12 +283,21 @@ std::vector<int64_t> NpyArray::to_int64() const {
   const unsigned char* p = bytes.data();
   for (int64_t i = 0; i < n; ++i) {
     switch (dtype) {
-      case NpyDtype::kInt32: out[i] = load_le<int32_t>(p + 4 * i); break;
-      case NpyDtype::kInt64: out[i] = load_le<int64_t>(p + 8 * i); break;
-      case NpyDtype::kUint8: out[i] = p[i]; break;
-      case NpyDtype::kBool: out[i] = p[i] ? 1 : 0; break;
-      default: fail(path, fmt::format("dtype {} expected an integer dtype (int32, int64, uint8, bool)",
-                                      npy_dtype_name(dtype)));
+      case NpyDtype::kInt32:
+        out[i] = load_le<int32_t>(p + 4 * i);
+        break;
+      case NpyDtype::kInt64:
+        out[i] = load_le<int64_t>(p + 8 * i);
+        break;
+      case NpyDtype::kUint8:
+        out[i] = p[i];
+        break;
+      case NpyDtype::kBool:
+        out[i] = p[i] ? 1 : 0;
+        break;
+      default:
+        fail(path,
+             fmt::format("dtype {} expected an integer dtype (int32, int64, uint8, bool)", npy_dtype_name(dtype)));
     }
   }
   return out;
@@ -277,8 +316,7 @@ std::vector<int32_t> NpyArray::to_int32() const {
 
 NpyArray parse_npy(std::span<const unsigned char> b, const std::filesystem::path& path) {
   static const unsigned char kMagic[6] = {0x93, 'N', 'U', 'M', 'P', 'Y'};
-  if (b.size() < 10 || std::memcmp(b.data(), kMagic, 6) != 0)
-    fail(path, "not a .npy file (missing \\x93NUMPY magic)");
+  if (b.size() < 10 || std::memcmp(b.data(), kMagic, 6) != 0) fail(path, "not a .npy file (missing \\x93NUMPY magic)");
   const int major = b[6];
   size_t header_len = 0, offset = 0;
   if (major == 1) {
@@ -340,8 +378,8 @@ NpyArray parse_npy(std::span<const unsigned char> b, const std::filesystem::path
     fail(path, fmt::format("truncated data: shape {} of {} needs {} bytes, file has {}", a.shape_string(),
                            npy_dtype_name(a.dtype), nbytes, b.size() - data_begin));
   if (b.size() - data_begin > nbytes)
-    fail(path, fmt::format("{} trailing bytes after the data of shape {}", b.size() - data_begin - nbytes,
-                           a.shape_string()));
+    fail(path,
+         fmt::format("{} trailing bytes after the data of shape {}", b.size() - data_begin - nbytes, a.shape_string()));
   a.bytes.assign(b.begin() + static_cast<std::ptrdiff_t>(data_begin), b.end());
   if (fortran && shape.size() > 1) a.bytes = fortran_to_c(a.bytes, shape, esize);
   return a;
@@ -361,8 +399,8 @@ std::vector<unsigned char> encode_npy(const std::vector<int64_t>& shape, NpyDtyp
   for (size_t i = 0; i < shape.size(); ++i) shape_s += fmt::format("{}{}", i ? ", " : "", shape[i]);
   if (shape.size() == 1) shape_s += ",";
   shape_s += ")";
-  std::string header = fmt::format("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", descr_of(dtype),
-                                   shape_s);
+  std::string header =
+      fmt::format("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", descr_of(dtype), shape_s);
   // Pad with spaces so the data starts on a 64-byte boundary, ending in '\n' (as numpy does).
   const bool v2 = header.size() + 1 + 10 > 65535;
   const size_t prefix = v2 ? 12 : 10;
@@ -386,8 +424,8 @@ void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& sh
                NpyDtype dtype) {
   if (dtype == NpyDtype::kFloat64) return write_typed(path, shape, data, dtype);
   if (dtype != NpyDtype::kFloat32)
-    fail(path, fmt::format("write_npy: double data can be stored as float64 or float32, not {}",
-                           npy_dtype_name(dtype)));
+    fail(path,
+         fmt::format("write_npy: double data can be stored as float64 or float32, not {}", npy_dtype_name(dtype)));
   std::vector<float> f(data.begin(), data.end());
   write_typed(path, shape, std::span<const float>(f), NpyDtype::kFloat32);
 }

@@ -69,9 +69,10 @@ const void* load(const std::string& module, const char* symbol) {
     loaded_modules().insert(module);
     return table;
   }
-  throw std::runtime_error(fmt::format("cannot load the media plugin {}: tried {}; it is built with handsplat and "
-                                       "belongs beside the executable, or in $HANDSPLAT_PLUGIN_DIR",
-                                       module, tried));
+  throw std::runtime_error(
+      fmt::format("cannot load the media plugin {}: tried {}; it is built with handsplat and "
+                  "belongs beside the executable, or in $HANDSPLAT_PLUGIN_DIR",
+                  module, tried));
 }
 
 }  // namespace

@@ -24,9 +24,9 @@ struct TypeName {
 };
 // PLY 1.0 scalar types and their sized aliases (as written by plyfile and others).
 constexpr TypeName kTypes[] = {
-    {"char", "int8", Type::kInt8, 1},       {"uchar", "uint8", Type::kUint8, 1},
-    {"short", "int16", Type::kInt16, 2},    {"ushort", "uint16", Type::kUint16, 2},
-    {"int", "int32", Type::kInt32, 4},      {"uint", "uint32", Type::kUint32, 4},
+    {"char", "int8", Type::kInt8, 1},        {"uchar", "uint8", Type::kUint8, 1},
+    {"short", "int16", Type::kInt16, 2},     {"ushort", "uint16", Type::kUint16, 2},
+    {"int", "int32", Type::kInt32, 4},       {"uint", "uint32", Type::kUint32, 4},
     {"float", "float32", Type::kFloat32, 4}, {"double", "float64", Type::kFloat64, 8},
 };
 

@@ -1,6 +1,8 @@
 // Sequence folder loader (include/handsplat/io/sequence.hpp, docs/sequence_format.md): reads
 // sequence.json, initial.json, gt.json, meshes, frames and masks, collecting every problem before
 // throwing one error that lists them all. The writer is host/io/sequence_write.cpp.
+#include "handsplat/io/sequence.hpp"
+
 #include <fmt/format.h>
 
 #include <Eigen/Geometry>
@@ -13,9 +15,8 @@
 #include <set>
 #include <stdexcept>
 
-#include "handsplat/io/npy.hpp"
 #include "handsplat/io/image_codec.hpp"
-#include "handsplat/io/sequence.hpp"
+#include "handsplat/io/npy.hpp"
 
 namespace handsplat::io {
 
@@ -24,9 +25,12 @@ using nlohmann::json;
 
 const char* agent_name(Agent agent) {
   switch (agent) {
-    case Agent::kRight: return "right";
-    case Agent::kLeft: return "left";
-    case Agent::kObject: return "object";
+    case Agent::kRight:
+      return "right";
+    case Agent::kLeft:
+      return "left";
+    case Agent::kObject:
+      return "object";
   }
   return "?";
 }
@@ -89,8 +93,8 @@ class Problems {
   bool empty() const { return lines_.empty(); }
   size_t size() const { return lines_.size(); }
   [[noreturn]] void raise(const fs::path& dir) const {
-    std::string msg = fmt::format("sequence {} has {} problem{}:", dir.string(), lines_.size(),
-                                  lines_.size() == 1 ? "" : "s");
+    std::string msg =
+        fmt::format("sequence {} has {} problem{}:", dir.string(), lines_.size(), lines_.size() == 1 ? "" : "s");
     for (const auto& l : lines_) msg += "\n  " + l;
     throw std::runtime_error(msg);
   }
@@ -200,8 +204,10 @@ void read_hand(const json& j, const std::string& side, size_t frames, const fs::
     return;
   }
   if (j.contains("flat_hand_mean")) {
-    if (j["flat_hand_mean"].is_boolean()) hand.flat_hand_mean = j["flat_hand_mean"].get<bool>();
-    else p.add(file, side + ".flat_hand_mean", fmt::format("is {}, expected true or false", kind_of(j["flat_hand_mean"])));
+    if (j["flat_hand_mean"].is_boolean())
+      hand.flat_hand_mean = j["flat_hand_mean"].get<bool>();
+    else
+      p.add(file, side + ".flat_hand_mean", fmt::format("is {}, expected true or false", kind_of(j["flat_hand_mean"])));
   }
   std::vector<Eigen::Matrix<double, 3, 1>> phi, gamma;
   read_track<3>(j, "global_orient", frames, file, side, p, phi);
@@ -274,8 +280,8 @@ void read_object(const json& j, size_t frames, const fs::path& file, const fs::p
 }
 
 // Reads initial.json or gt.json. `required` lists agents that must be present.
-SequenceState read_state(const fs::path& file, const fs::path& root, size_t frames,
-                         const std::vector<Agent>& agents, bool is_gt, Problems& p) {
+SequenceState read_state(const fs::path& file, const fs::path& root, size_t frames, const std::vector<Agent>& agents,
+                         bool is_gt, Problems& p) {
   SequenceState s;
   const auto j = parse_json_file(file, p);
   if (!j) return s;
@@ -420,8 +426,11 @@ void read_header(const json& j, const fs::path& dir, const fs::path& seq_file, P
     p.add(seq_file, "version", fmt::format("is {}, expected 1", j["version"].dump()));
   seq.name = j.value("name", dir.filename().string());
   if (j.contains("hand_model")) {
-    if (j["hand_model"].is_string()) seq.hand_model = j["hand_model"].get<std::string>();
-    else p.add(seq_file, "hand_model", fmt::format("is {}, expected \"procedural\" or \"mano\"", kind_of(j["hand_model"])));
+    if (j["hand_model"].is_string())
+      seq.hand_model = j["hand_model"].get<std::string>();
+    else
+      p.add(seq_file, "hand_model",
+            fmt::format("is {}, expected \"procedural\" or \"mano\"", kind_of(j["hand_model"])));
   }
   if (j.contains("generator")) {
     if (!j["generator"].is_object()) {
@@ -443,7 +452,8 @@ Intrinsics read_intrinsics(const json& j, const fs::path& seq_file, Problems& p)
   const json& ji = j["intrinsics"];
   for (auto [key, dst] : {std::pair{"fx", &K.fx}, {"fy", &K.fy}, {"cx", &K.cx}, {"cy", &K.cy}}) {
     const std::string field = std::string("intrinsics.") + key;
-    if (!ji.contains(key)) p.add(seq_file, field, "is missing, expected a number of pixels");
+    if (!ji.contains(key))
+      p.add(seq_file, field, "is missing, expected a number of pixels");
     else if (read_number(ji[key], seq_file, field, p, *dst) && (key[0] == 'f') && *dst <= 0)
       p.add(seq_file, field, fmt::format("is {}, expected a positive focal length", *dst));
   }
@@ -452,7 +462,8 @@ Intrinsics read_intrinsics(const json& j, const fs::path& seq_file, Problems& p)
     if (!ji.contains(key) || !ji[key].is_number_integer() || ji[key].get<long long>() <= 0 ||
         ji[key].get<long long>() > 65536)
       p.add(seq_file, field,
-            fmt::format("is {}, expected a positive whole number of pixels", ji.contains(key) ? ji[key].dump() : "missing"));
+            fmt::format("is {}, expected a positive whole number of pixels",
+                        ji.contains(key) ? ji[key].dump() : "missing"));
     else
       *dst = ji[key].get<int>();
   }
@@ -545,9 +556,11 @@ void read_states(const json& j, const fs::path& dir, const fs::path& seq_file, s
     seq.initial = read_state(resolve(dir, j["initial"].get<std::string>()), dir, frames, seq.agents, false, p);
   }
   if (options.load_ground_truth && j.contains("ground_truth")) {
-    if (!j["ground_truth"].is_string()) p.add(seq_file, "ground_truth", "is not a string, expected a file name");
+    if (!j["ground_truth"].is_string())
+      p.add(seq_file, "ground_truth", "is not a string, expected a file name");
     else if (frames > 0)
-      seq.ground_truth = read_state(resolve(dir, j["ground_truth"].get<std::string>()), dir, frames, seq.agents, true, p);
+      seq.ground_truth =
+          read_state(resolve(dir, j["ground_truth"].get<std::string>()), dir, frames, seq.agents, true, p);
   }
 }
 
@@ -589,8 +602,9 @@ bool load_mask_image(const FrameDecoding& d, const fs::path& file, Problems& p, 
     return false;
   }
   if (d.sized() && (raw.cols != d.K.width || raw.rows != d.K.height)) {
-    p.add(file, "size", fmt::format("is {}x{}, expected {}x{} (intrinsics of sequence.json)", raw.cols, raw.rows,
-                                    d.K.width, d.K.height));
+    p.add(file, "size",
+          fmt::format("is {}x{}, expected {}x{} (intrinsics of sequence.json)", raw.cols, raw.rows, d.K.width,
+                      d.K.height));
     return false;
   }
   return mask_channel(raw, file, p, out);
@@ -610,12 +624,13 @@ void load_label_masks(const FrameDecoding& d, const fs::path& file, Problems& p,
       {kHoldLabelRight, Agent::kRight}, {kHoldLabelLeft, Agent::kLeft}, {kHoldLabelObject, Agent::kObject}};
   for (auto [v, a] : labels) {
     if (values.count(v) && !d.seq.has(a))
-      p.add(file, "", fmt::format("has pixels labelled {} ({}), but sequence.json's agents do not list {}", v,
-                                  agent_name(a), agent_name(a)));
+      p.add(file, "",
+            fmt::format("has pixels labelled {} ({}), but sequence.json's agents do not list {}", v, agent_name(a),
+                        agent_name(a)));
   }
   if (!bad.empty()) {
-    p.add(file, "", fmt::format("has label values {}, expected only 0, 50 (object), 150 (right), 250 (left)",
-                                value_list(bad)));
+    p.add(file, "",
+          fmt::format("has label values {}, expected only 0, 50 (object), 150 (right), 250 (left)", value_list(bad)));
     return;
   }
   for (auto [v, a] : labels) {
@@ -665,8 +680,10 @@ SequenceFrame load_frame(const FrameDecoding& d, int t, const FrameFiles& files,
       if (d.k > 1) cv::resize(fr.image, fr.image, d.out_size, 0, 0, cv::INTER_AREA);
     }
   }
-  if (d.label_map) load_label_masks(d, files.label, p, fr);
-  else load_agent_masks(d, files, p, fr);
+  if (d.label_map)
+    load_label_masks(d, files.label, p, fr);
+  else
+    load_agent_masks(d, files, p, fr);
   return fr;
 }
 

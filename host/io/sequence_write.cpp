@@ -144,8 +144,8 @@ json state_json(const SequenceState& s, const std::string& file, size_t frames, 
 void write_sequence(const fs::path& dir, const Sequence& seq, const SequenceWriteOptions& opt) {
   const Intrinsics& K = seq.intrinsics;
   if (K.width <= 0 || K.height <= 0 || !(K.fx > 0) || !(K.fy > 0) || !std::isfinite(K.cx) || !std::isfinite(K.cy))
-    throw std::runtime_error(fmt::format("write_sequence {}: intrinsics are invalid (fx {}, fy {}, {}x{})", dir.string(),
-                                         K.fx, K.fy, K.width, K.height));
+    throw std::runtime_error(fmt::format("write_sequence {}: intrinsics are invalid (fx {}, fy {}, {}x{})",
+                                         dir.string(), K.fx, K.fy, K.width, K.height));
   if (seq.frames.empty() || seq.agents.empty())
     throw std::runtime_error(fmt::format("write_sequence {}: no frames or no agents", dir.string()));
   const size_t frames = seq.frames.size();
@@ -162,8 +162,8 @@ void write_sequence(const fs::path& dir, const Sequence& seq, const SequenceWrit
   for (size_t t = 0; t < frames; ++t) {
     const auto& fr = seq.frames[t];
     if (fr.image.type() != CV_8UC3 || fr.image.cols != K.width || fr.image.rows != K.height)
-      throw std::runtime_error(fmt::format("write_sequence {}: frame {} image is not {}x{} CV_8UC3", dir.string(), t,
-                                           K.width, K.height));
+      throw std::runtime_error(
+          fmt::format("write_sequence {}: frame {} image is not {}x{} CV_8UC3", dir.string(), t, K.width, K.height));
     json jf;
     const std::string image_rel = fmt::format("images/{:06d}.{}", t, opt.png_frames ? "png" : "jpg");
     cv::Mat bgr;
@@ -176,11 +176,12 @@ void write_sequence(const fs::path& dir, const Sequence& seq, const SequenceWrit
     for (Agent a : seq.agents) {
       const cv::Mat& m = fr.masks[static_cast<size_t>(a)];
       if (m.type() != CV_8UC1 || m.cols != K.width || m.rows != K.height)
-        throw std::runtime_error(fmt::format("write_sequence {}: frame {} mask {} is not {}x{} CV_8UC1", dir.string(), t,
-                                             agent_name(a), K.width, K.height));
+        throw std::runtime_error(fmt::format("write_sequence {}: frame {} mask {} is not {}x{} CV_8UC1", dir.string(),
+                                             t, agent_name(a), K.width, K.height));
       const std::string mask_rel = fmt::format("masks/{}/{:06d}.png", agent_name(a), t);
       cv::Mat m255 = (m != 0);
-      if (!io::imencode(".png", m255, buf)) throw std::runtime_error(fmt::format("write_sequence: cannot encode {}", mask_rel));
+      if (!io::imencode(".png", m255, buf))
+        throw std::runtime_error(fmt::format("write_sequence: cannot encode {}", mask_rel));
       write_bytes_atomically(dir / mask_rel, buf.data(), buf.size());
       jf["masks"][agent_name(a)] = mask_rel;
     }

@@ -1,12 +1,12 @@
 // MANO forward pass (shape and pose blend shapes, kinematic chain, linear blend skinning) and its
 // forward-mode analytic Jacobians wrt [Φ, θ, β, Γ]. Partners: include/handsplat/models/hand_model.hpp,
 // host/models/hand_model_io.cpp (load/save), tests/models/test_hand_model.cpp (finite-difference checks).
+#include "handsplat/models/hand_model.hpp"
+
 #include <fmt/format.h>
 
 #include <cmath>
 #include <stdexcept>
-
-#include "handsplat/models/hand_model.hpp"
 
 namespace handsplat::models {
 namespace {

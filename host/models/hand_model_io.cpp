@@ -45,7 +45,8 @@ struct JsonFile {
   template <size_t N>
   std::array<int, N> int_array(const std::string& field) const {
     const json& v = get(field);
-    if (!v.is_array() || v.size() != N) fail(field, fmt::format("found {}, expected a list of {} integers", v.dump(), N));
+    if (!v.is_array() || v.size() != N)
+      fail(field, fmt::format("found {}, expected a list of {} integers", v.dump(), N));
     std::array<int, N> out{};
     for (size_t i = 0; i < N; ++i) {
       if (!v[i].is_number_integer()) fail(field, fmt::format("entry {} is {}, expected an integer", i, v[i].dump()));
@@ -62,14 +63,15 @@ HandModel HandModel::load(const fs::path& dir) {
   {
     std::ifstream f(header.path);
     if (!f)
-      throw std::runtime_error(fmt::format("{}: cannot open (expected a hand model folder with model.json)",
-                                           header.path.string()));
+      throw std::runtime_error(
+          fmt::format("{}: cannot open (expected a hand model folder with model.json)", header.path.string()));
     try {
       header.j = json::parse(f);
     } catch (const json::exception& e) {
       throw std::runtime_error(fmt::format("{}: invalid JSON: {}", header.path.string(), e.what()));
     }
-    if (!header.j.is_object()) throw std::runtime_error(fmt::format("{}: expected a JSON object", header.path.string()));
+    if (!header.j.is_object())
+      throw std::runtime_error(fmt::format("{}: expected a JSON object", header.path.string()));
   }
   if (header.str("format") != kFormatName)
     header.fail("format", fmt::format("found \"{}\", expected \"{}\"", header.str("format"), kFormatName));
@@ -79,7 +81,8 @@ HandModel HandModel::load(const fs::path& dir) {
   HandModelData d;
   d.name = header.str("name");
   const std::string side = header.str("side");
-  if (side != "right" && side != "left") header.fail("side", fmt::format("found \"{}\", expected \"right\" or \"left\"", side));
+  if (side != "right" && side != "left")
+    header.fail("side", fmt::format("found \"{}\", expected \"right\" or \"left\"", side));
   d.side = side == "right" ? HandSide::kRight : HandSide::kLeft;
   {
     const json& f = header.get("flat_hand_mean");
@@ -90,11 +93,11 @@ HandModel HandModel::load(const fs::path& dir) {
   const int64_t F = header.integer("num_faces");
   if (V < 1 || V > 10'000'000) header.fail("num_vertices", fmt::format("found {}, expected 1..10000000", V));
   if (F < 1 || F > 20'000'000) header.fail("num_faces", fmt::format("found {}, expected 1..20000000", F));
-  const std::pair<const char*, int64_t> dims[] = {{"num_joints", kNumJoints},
-                                                  {"num_shape", kNumShape},
-                                                  {"num_pose_features", kNumPoseFeatures}};
+  const std::pair<const char*, int64_t> dims[] = {
+      {"num_joints", kNumJoints}, {"num_shape", kNumShape}, {"num_pose_features", kNumPoseFeatures}};
   for (const auto& [field, want] : dims)
-    if (header.integer(field) != want) header.fail(field, fmt::format("found {}, expected {}", header.integer(field), want));
+    if (header.integer(field) != want)
+      header.fail(field, fmt::format("found {}, expected {}", header.integer(field), want));
   d.parents = header.int_array<kNumJoints>("parents");
   if (d.parents != kManoParents)
     header.fail("parents", fmt::format("found {}, expected the MANO tree [-1,0,1,2,0,4,5,0,7,8,0,10,11,0,13,14]",
@@ -180,7 +183,7 @@ void HandModel::save(const fs::path& dir, bool float64) const {
   j["flat_hand_mean"] = flat_hand_mean_;
   j["parents"] = d.parents;
   j["fingertip_ids"] = d.fingertip_ids;
-  j["files"] = {{"v_template", "v_template.npy"}, {"faces", "faces.npy"},       {"j_regressor", "j_regressor.npy"},
+  j["files"] = {{"v_template", "v_template.npy"}, {"faces", "faces.npy"},         {"j_regressor", "j_regressor.npy"},
                 {"weights", "weights.npy"},       {"shapedirs", "shapedirs.npy"}, {"posedirs", "posedirs.npy"},
                 {"hands_mean", "hands_mean.npy"}};
   io::write_file_atomically(dir / "model.json", j.dump(2) + "\n");

@@ -124,9 +124,9 @@ io::TriMesh make_builtin_object(const std::string& name) {
     m = make_cylinder(0.04, 0.19, 0.006, 48, 64);
     set_color(m, {0.20, 0.42, 0.80});
   } else if (name == "bottle") {
-    const std::vector<Eigen::Vector2d> ctrl = {
-        {0.0, -0.11},   {0.032, -0.11}, {0.040, -0.108}, {0.042, -0.095}, {0.042, 0.015}, {0.039, 0.04},
-        {0.024, 0.068}, {0.016, 0.082}, {0.016, 0.102},  {0.019, 0.104},  {0.019, 0.118}, {0.0, 0.118}};
+    const std::vector<Eigen::Vector2d> ctrl = {{0.0, -0.11},   {0.032, -0.11}, {0.040, -0.108}, {0.042, -0.095},
+                                               {0.042, 0.015}, {0.039, 0.04},  {0.024, 0.068},  {0.016, 0.082},
+                                               {0.016, 0.102}, {0.019, 0.104}, {0.019, 0.118},  {0.0, 0.118}};
     m = make_revolution(resample(chaikin(ctrl, 3), 90), 48);
     set_color(m, {0.25, 0.62, 0.35});
   } else if (name == "blob") {
@@ -186,7 +186,7 @@ io::TriMesh make_rounded_box(const Eigen::Vector3d& size, double radius, int seg
 io::TriMesh make_cylinder(double radius, double height, double bevel, int segments, int rings) {
   const double y = height / 2;
   const double b = std::clamp(bevel, 1e-6, std::min(radius, y) * 0.5);
-  const std::vector<Eigen::Vector2d> ctrl = {{0, -y},         {radius - b, -y}, {radius, -y}, {radius, -y + b},
+  const std::vector<Eigen::Vector2d> ctrl = {{0, -y},         {radius - b, -y}, {radius, -y},    {radius, -y + b},
                                              {radius, y - b}, {radius, y},      {radius - b, y}, {0, y}};
   return make_revolution(resample(chaikin(ctrl, 3), rings), segments);
 }
@@ -224,13 +224,12 @@ io::TriMesh make_revolution(const std::vector<Eigen::Vector2d>& profile, int seg
 io::TriMesh make_blob(double radius, const Eigen::Vector3d& axes, int subdivisions) {
   // Icosahedron, then 4:1 subdivision with midpoints pushed to the sphere.
   const double t = (1 + std::sqrt(5.0)) / 2;
-  std::vector<Eigen::Vector3d> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<Eigen::Vector3d> v = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
   for (auto& p : v) p.normalize();
-  std::vector<Eigen::Vector3i> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                    {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                    {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                    {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  std::vector<Eigen::Vector3i> f = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                                    {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                                    {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
   for (int s = 0; s < subdivisions; ++s) {
     std::map<std::pair<int, int>, int> mid;
     auto midpoint = [&](int a, int b) {
@@ -253,10 +252,9 @@ io::TriMesh make_blob(double radius, const Eigen::Vector3d& axes, int subdivisio
     f = std::move(nf);
   }
   // Smooth bumps: a few fixed low-frequency waves over the direction (an organic, gourd-like form).
-  const std::array<Eigen::Vector4d, 4> waves = {Eigen::Vector4d(2.1, 0.4, 0.0, 0.10),
-                                                Eigen::Vector4d(-0.6, 1.8, 0.9, 0.07),
-                                                Eigen::Vector4d(0.3, -0.9, 2.3, 0.05),
-                                                Eigen::Vector4d(1.2, 1.1, -1.4, 0.04)};
+  const std::array<Eigen::Vector4d, 4> waves = {
+      Eigen::Vector4d(2.1, 0.4, 0.0, 0.10), Eigen::Vector4d(-0.6, 1.8, 0.9, 0.07),
+      Eigen::Vector4d(0.3, -0.9, 2.3, 0.05), Eigen::Vector4d(1.2, 1.1, -1.4, 0.04)};
   Builder b;
   for (const auto& d : v) {
     double r = 1.0;

@@ -8,9 +8,9 @@
 #include <random>
 
 #include "checks.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/ops/optim/adam.hpp"
-#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "handsplat/ref/optim/adam.hpp"
 
@@ -50,8 +50,8 @@ void pose_case(CheckContext& c, int K, size_t n, unsigned seed) {
   ops::PoseGradBuffers grads;
   c.device([&] {
     ops::Pose pose(c.ctx);
-    ocl::DeviceBuffer<float> dx(c.ctx, c.queue, x), dq(c.ctx, c.queue, q), ds(c.ctx, c.queue, s),
-        dw(c.ctx, c.queue, w), dvm(c.ctx, c.queue, vm), dvq(c.ctx, c.queue, vq), dvs(c.ctx, c.queue, vs);
+    ocl::DeviceBuffer<float> dx(c.ctx, c.queue, x), dq(c.ctx, c.queue, q), ds(c.ctx, c.queue, s), dw(c.ctx, c.queue, w),
+        dvm(c.ctx, c.queue, vm), dvq(c.ctx, c.queue, vq), dvs(c.ctx, c.queue, vs);
     ocl::DeviceBuffer<float> om, oq, os;
     pose.forward(c.queue, K, A, Q, scale, dx, dq, ds, dw, n, om, oq, os);
     pose.backward(c.queue, K, scale, dx, dq, dw, n, dvm, dvq, dvs, grads);

@@ -25,7 +25,9 @@ struct CheckContext {
     struct Add {
       CheckResult& r;
       std::chrono::steady_clock::time_point t0;
-      ~Add() { r.device_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count(); }
+      ~Add() {
+        r.device_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      }
     } add{row, t0};
     return f();
   }

@@ -8,12 +8,12 @@
 #include <random>
 
 #include "checks.hpp"
-#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ref/loss/losses.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
+#include "handsplat/ref/random_inputs.hpp"
 
 namespace handsplat::selftest {
 namespace {
@@ -45,8 +45,8 @@ void mask_case(CheckContext& c, int C, int H, int W, ops::MaskNorm norm, unsigne
   const auto m = random_mask(P, seed + 2, 0.4), u = random_mask(P, seed + 3, 0.7);
   std::vector<float> grad;
   const ops::MaskLossValue got = c.device([&] {
-    ocl::DeviceBuffer<float> dx(c.ctx, c.queue, x), dy(c.ctx, c.queue, y), dm(c.ctx, c.queue, m),
-        du(c.ctx, c.queue, u), dg(c.ctx, C * P);
+    ocl::DeviceBuffer<float> dx(c.ctx, c.queue, x), dy(c.ctx, c.queue, y), dm(c.ctx, c.queue, m), du(c.ctx, c.queue, u),
+        dg(c.ctx, C * P);
     dg.fill(c.queue, 0.f);
     ops::MaskLossOptions opt;
     opt.norm = norm;
@@ -88,7 +88,8 @@ void lpips_case(CheckContext& c, const ref::nn::VggConfig& config, int h, int w,
   });
   const double want = ref::nn::lpips_forward(wt, pred, target, h, w);
   const auto t = ref::tol::kLpipsValue;
-  c.compare.scalar(got, want, t.atol + t.rtol * std::abs(want), "value", fmt::format("{:g} + {:g}·|ref|", t.atol, t.rtol));
+  c.compare.scalar(got, want, t.atol + t.rtol * std::abs(want), "value",
+                   fmt::format("{:g} + {:g}·|ref|", t.atol, t.rtol));
   c.compare.scaled_to_max(gv, ref::nn::lpips_backward(wt, pred, target, h, w, 0.5), ref::tol::kLpipsGrad, "v_pred");
 }
 

@@ -106,8 +106,8 @@ void backward_case(CheckContext& c, const ref::SceneSpec& s, const std::vector<f
   std::vector<double> wci(P * C);
   for (size_t p = 0; p < P; ++p)
     for (int k = 0; k < C; ++k) wci[p * C + k] = wc[k * P + p];
-  const auto want = ref::backward_reference(cam, gd, std::vector<double>(bg.begin(), bg.end()), wci, to_double(wa),
-                                            to_double(wd));
+  const auto want =
+      ref::backward_reference(cam, gd, std::vector<double>(bg.begin(), bg.end()), wci, to_double(wa), to_double(wd));
   const auto t = ref::tol::kRasterGrad;
   c.compare.scaled_to_max(got.means, want.means, t, "v_means");
   c.compare.scaled_to_max(got.quats, want.quats, t, "v_quats");

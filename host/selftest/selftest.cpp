@@ -35,7 +35,8 @@ std::vector<std::string> check_names() {
 std::vector<CheckResult> run(ocl::Context& ctx, const Options& options) {
   const auto names = check_names();
   if (!options.inject_error.empty() && std::find(names.begin(), names.end(), options.inject_error) == names.end())
-    throw std::invalid_argument(fmt::format("selftest: no check named '{}' to inject an error into", options.inject_error));
+    throw std::invalid_argument(
+        fmt::format("selftest: no check named '{}' to inject an error into", options.inject_error));
   ocl::Queue queue = ctx.make_queue();
   std::vector<CheckResult> rows;
   for (const auto& check : kChecks) {

@@ -39,7 +39,8 @@ io::HandTrack to_hand_track(const FrameTrack& values, const io::HandTrack& like)
   io::HandTrack h;
   h.flat_hand_mean = like.flat_hand_mean;
   for (int t = 0; t < values.frames; ++t) {
-    const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(values.row(t)));
+    const auto p =
+        models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(values.row(t)));
     h.global_orient.push_back(p.global_orient);
     h.hand_pose.push_back(p.pose);
     h.betas.push_back(p.shape);
@@ -100,8 +101,8 @@ std::vector<double> AgentModel::frame_gradient(int t, const std::vector<double>&
 
 std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> AgentModel::buffers() {
   std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> out = {{"means", &net.means}, {"planes", &net.planes}};
-  for (auto [prefix, layers] : {std::pair{"appearance", &net.appearance}, {"deformation", &net.deformation},
-                                {"geometry", &net.geometry}})
+  for (auto [prefix, layers] :
+       {std::pair{"appearance", &net.appearance}, {"deformation", &net.deformation}, {"geometry", &net.geometry}})
     for (size_t l = 0; l < layers->size(); ++l) {
       out.emplace_back(fmt::format("{}.{}.W", prefix, l), &(*layers)[l].W);
       out.emplace_back(fmt::format("{}.{}.b", prefix, l), &(*layers)[l].b);
@@ -110,7 +111,8 @@ std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> AgentModel::buffe
 }
 
 std::vector<NamedTensor> AgentModel::tensors() {
-  std::vector<NamedTensor> out = {{"means", &net.means, &grads.means, true}, {"planes", &net.planes, &grads.planes, false}};
+  std::vector<NamedTensor> out = {{"means", &net.means, &grads.means, true},
+                                  {"planes", &net.planes, &grads.planes, false}};
   auto add = [&](const char* prefix, std::vector<ops::AgentLayer>& params, std::vector<ops::AgentLayer>& g) {
     g.resize(params.size());
     for (size_t l = 0; l < params.size(); ++l) {

@@ -34,10 +34,10 @@ void check_resume_key(const io::TensorArchive& archive, const std::filesystem::p
   if (!meta.contains("config") || meta["config"] == key) return;
   const auto diff = nlohmann::json::diff(meta["config"], key);
   const std::string field = diff.empty() ? "?" : diff[0].value("path", std::string("?"));
-  throw std::runtime_error(fmt::format(
-      "{}: written by a run with another configuration (first difference at '{}'); resume with the same "
-      "configuration or start a new output folder",
-      path.string(), field));
+  throw std::runtime_error(
+      fmt::format("{}: written by a run with another configuration (first difference at '{}'); resume with the same "
+                  "configuration or start a new output folder",
+                  path.string(), field));
 }
 
 }  // namespace handsplat::train

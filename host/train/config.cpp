@@ -138,8 +138,8 @@ struct Reader {
     if (!j.contains(ptr)) return;
     const auto& v = j.at(ptr);
     auto fail = [&](const char* expected) {
-      throw std::runtime_error(fmt::format("{}: field '{}' is {} ({}), expected {}", source, path, v.dump(),
-                                           type_name(v), expected));
+      throw std::runtime_error(
+          fmt::format("{}: field '{}' is {} ({}), expected {}", source, path, v.dump(), type_name(v), expected));
     };
     if constexpr (std::is_same_v<T, bool>) {
       if (!v.is_boolean()) fail("true or false");
@@ -160,10 +160,13 @@ struct Reader {
         if (!v.is_number_unsigned()) fail("a non-negative integer");
       } else {
         // A value the field cannot hold must not wrap around silently.
-        const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
-                                                 : v.get<int64_t>() >= std::numeric_limits<T>::min() &&
-                                                       v.get<int64_t>() <= std::numeric_limits<T>::max();
-        if (!fits) fail(fmt::format("an integer in [{}, {}]", std::numeric_limits<T>::min(), std::numeric_limits<T>::max()).c_str());
+        const bool fits = v.is_number_unsigned()
+                              ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+                              : v.get<int64_t>() >= std::numeric_limits<T>::min() &&
+                                    v.get<int64_t>() <= std::numeric_limits<T>::max();
+        if (!fits)
+          fail(fmt::format("an integer in [{}, {}]", std::numeric_limits<T>::min(), std::numeric_limits<T>::max())
+                   .c_str());
       }
       value = v.get<T>();
     } else {
@@ -321,11 +324,13 @@ nlohmann::json to_json(const TrainConfig& config) {
 }
 
 TrainConfig config_from_json(const nlohmann::json& j, const std::string& source) {
-  if (!j.is_object()) throw std::runtime_error(fmt::format("{}: expected a JSON object, found {}", source, j.type_name()));
+  if (!j.is_object())
+    throw std::runtime_error(fmt::format("{}: expected a JSON object, found {}", source, j.type_name()));
   std::string base = "paper";
   if (j.contains("profile")) {
     if (!j["profile"].is_string())
-      throw std::runtime_error(fmt::format("{}: field 'profile' must be a string (profiles: paper, released, fast)", source));
+      throw std::runtime_error(
+          fmt::format("{}: field 'profile' must be a string (profiles: paper, released, fast)", source));
     base = j["profile"].get<std::string>();
   }
   TrainConfig c;
@@ -391,10 +396,17 @@ void validate(const TrainConfig& c, const std::string& source) {
                          {"joint.lr_global_orient", c.joint.lr_global_orient}})
     positive(name, v);
   for (auto [prefix, w] : {std::pair{"single.weights", &c.single.weights}, {"joint.weights", &c.joint.weights}}) {
-    for (auto [name, v] : {std::pair{"ssim", w->ssim}, {"vgg", w->vgg}, {"lbs", w->lbs}, {"mask_in", w->mask_in},
-                           {"mask_background", w->mask_background}, {"color", w->color}, {"scale", w->scale},
-                           {"silhouette", w->silhouette}, {"smooth_joints", w->smooth_joints},
-                           {"smooth_global_orient", w->smooth_global_orient}, {"smooth_pose", w->smooth_pose}})
+    for (auto [name, v] : {std::pair{"ssim", w->ssim},
+                           {"vgg", w->vgg},
+                           {"lbs", w->lbs},
+                           {"mask_in", w->mask_in},
+                           {"mask_background", w->mask_background},
+                           {"color", w->color},
+                           {"scale", w->scale},
+                           {"silhouette", w->silhouette},
+                           {"smooth_joints", w->smooth_joints},
+                           {"smooth_global_orient", w->smooth_global_orient},
+                           {"smooth_pose", w->smooth_pose}})
       non_negative(fmt::format("{}.{}", prefix, name).c_str(), v);
   }
   non_negative("joint.contact_weight", c.joint.contact_weight);
@@ -405,9 +417,8 @@ void validate(const TrainConfig& c, const std::string& source) {
     bad.push_back(fmt::format("'joint.depth_order_keep' is {}, expected in (0, 1]", c.joint.depth_order_keep));
   if (c.joint.penetration_grid < 8 || c.joint.penetration_grid > 512)
     bad.push_back(fmt::format("'joint.penetration_grid' is {}, expected 8..512", c.joint.penetration_grid));
-  for (auto [stage, background, norm] :
-       {std::tuple{"single", &c.single.background, &c.single.loss_normalization},
-        {"joint", &c.joint.background, &c.joint.loss_normalization}}) {
+  for (auto [stage, background, norm] : {std::tuple{"single", &c.single.background, &c.single.loss_normalization},
+                                         {"joint", &c.joint.background, &c.joint.loss_normalization}}) {
     if (*background != "black" && *background != "random")
       bad.push_back(fmt::format("'{}.background' is \"{}\", expected \"black\" or \"random\"", stage, *background));
     if (*norm != "image" && *norm != "mask")
@@ -421,12 +432,14 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("single.frame_shared_from", c.single.frame_shared_from);
   non_negative("joint.lr_transl_final", c.joint.lr_transl_final);
   if (c.single.frame_optimizer != "dense" && c.single.frame_optimizer != "lazy")
-    bad.push_back(fmt::format("'single.frame_optimizer' is \"{}\", expected \"dense\" or \"lazy\"", c.single.frame_optimizer));
+    bad.push_back(
+        fmt::format("'single.frame_optimizer' is \"{}\", expected \"dense\" or \"lazy\"", c.single.frame_optimizer));
 
   positive("joint.contact_reach", c.joint.contact_reach);
   if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre" && c.joint.contact != "surface")
-    bad.push_back(fmt::format("'joint.contact' is \"{}\", expected \"translation\", \"wrist_to_box_centre\" or \"surface\"",
-                              c.joint.contact));
+    bad.push_back(
+        fmt::format("'joint.contact' is \"{}\", expected \"translation\", \"wrist_to_box_centre\" or \"surface\"",
+                    c.joint.contact));
   if (c.first_frame < 0) bad.push_back(fmt::format("'frames.first' is {}, expected >= 0", c.first_frame));
   if (c.frame_count == 0 || c.frame_count < -1)
     bad.push_back(fmt::format("'frames.count' is {}, expected -1 (all) or >= 1", c.frame_count));
@@ -439,8 +452,7 @@ void validate(const TrainConfig& c, const std::string& source) {
   positive("output.fps", c.output.fps);
   if (c.output.diagnostic_frames < 0)
     bad.push_back(fmt::format("'output.diagnostic_frames' is {}, expected >= 0", c.output.diagnostic_frames));
-  if (!std::isfinite(c.output.side_view_degrees))
-    bad.push_back("'output.side_view_degrees' must be finite");
+  if (!std::isfinite(c.output.side_view_degrees)) bad.push_back("'output.side_view_degrees' must be finite");
   if (bad.empty()) return;
   std::string msg = fmt::format("{}: invalid configuration:", source);
   for (const auto& b : bad) msg += "\n  " + b;

@@ -25,8 +25,8 @@ void dense_adam_step(std::vector<double>& params, const std::vector<double>& gra
   }
 }
 
-void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                        HostAdamState& state, std::vector<int>& row_steps, double lr) {
+void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width, HostAdamState& state,
+                        std::vector<int>& row_steps, double lr) {
   if (width < 1 || values.size() % static_cast<size_t>(width) != 0 || grads.size() != values.size() ||
       state.m.size() != values.size() || state.v.size() != values.size())
     throw std::invalid_argument(fmt::format("lazy_row_adam_step: {} values of width {}, {} gradients, state {}/{}",

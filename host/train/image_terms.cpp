@@ -47,7 +47,8 @@ ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& fram
   const size_t P = static_cast<size_t>(H) * W;
   ImageTermValues out;
   if (!cmp_.released()) {
-    out.ssim = ssim_.forward_backward(q, frame.color, targets.gt, targets.mask, 3, H, W, static_cast<float>(w.ssim), v_color);
+    out.ssim =
+        ssim_.forward_backward(q, frame.color, targets.gt, targets.mask, 3, H, W, static_cast<float>(w.ssim), v_color);
     if (lpips_) {
       out.vgg = lpips_->forward(q, frame.color, targets.gt, H, W);
       lpips_->backward(q, static_cast<float>(w.vgg), v_color, true);
@@ -63,8 +64,8 @@ ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& fram
       const bool per_area = cmp_.per_area();
       if (per_area && ones_.size() != P) ones_ = ocl::DeviceBuffer<float>(ctx_, q, std::vector<float>(P, 1.f));
       const double scale = per_area ? targets.mask_area / static_cast<double>(P) : 1.0;
-      out.ssim = scale * ssim_.forward_backward(q, composite_, targets.composite, per_area ? ones_ : targets.mask, 3, H, W,
-                                                static_cast<float>(w.ssim * scale), v_composite_);
+      out.ssim = scale * ssim_.forward_backward(q, composite_, targets.composite, per_area ? ones_ : targets.mask, 3, H,
+                                                W, static_cast<float>(w.ssim * scale), v_composite_);
     }
     if (lpips_) {
       out.vgg = lpips_->forward(q, composite_, targets.composite, H, W);
@@ -84,7 +85,9 @@ ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& fram
     if (targets.mask_area <= 0) scales.in_weight = 0;
     if (targets.background_area <= 0) scales.background_weight = 0;
   }
-  out.mask = mask_.forward_backward(q, frame.color, targets.gt, targets.mask, targets.union_mask, 3, H, W, scales, v_color).total;
+  out.mask =
+      mask_.forward_backward(q, frame.color, targets.gt, targets.mask, targets.union_mask, 3, H, W, scales, v_color)
+          .total;
 
   if (has_silhouette()) {
     // α against the mask: Σ m(1 − α)/Σm + Σ (1 − u)α/Σ(1 − u), the mask loss on one channel with the
@@ -95,7 +98,8 @@ ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& fram
     sil.in_norm = targets.mask_area > 0 ? 1.0 / targets.mask_area : 1.0;
     sil.background_norm = targets.background_area > 0 ? 1.0 / targets.background_area : 1.0;
     out.silhouette =
-        mask_.forward_backward(q, frame.alpha, targets.mask, targets.mask, targets.union_mask, 1, H, W, sil, v_alpha).total;
+        mask_.forward_backward(q, frame.alpha, targets.mask, targets.mask, targets.union_mask, 1, H, W, sil, v_alpha)
+            .total;
   }
   return out;
 }

@@ -37,7 +37,8 @@ ops::AgentConfig agent_config(const AgentsConfig& a, uint64_t seed, int agent, b
 }
 
 eval::HandModels hand_models_for(const io::Sequence& seq, const std::filesystem::path& models_dir) {
-  eval::HandModels m = eval::load_hand_models(models_dir, seq.hand_model, seq.has(io::Agent::kRight), seq.has(io::Agent::kLeft));
+  eval::HandModels m =
+      eval::load_hand_models(models_dir, seq.hand_model, seq.has(io::Agent::kRight), seq.has(io::Agent::kLeft));
   if (m.right) m.right->set_flat_hand_mean(seq.initial.right->flat_hand_mean);
   if (m.left) m.left->set_flat_hand_mean(seq.initial.left->flat_hand_mean);
   return m;
@@ -73,6 +74,5 @@ std::vector<AgentSpec> build_specs(const io::Sequence& seq, const eval::HandMode
   }
   return specs;
 }
-
 
 }  // namespace handsplat::train

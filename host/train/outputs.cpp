@@ -43,7 +43,8 @@ cv::Mat to_rgb8(const std::vector<float>& planar, int w, int h) {
     for (int x = 0; x < w; ++x)
       for (int c = 0; c < 3; ++c) {
         const float v = planar[c * P + static_cast<size_t>(y) * w + x];
-        m.at<cv::Vec3b>(y, x)[c] = static_cast<uint8_t>(std::lround(std::clamp(std::isfinite(v) ? v : 0.f, 0.f, 1.f) * 255.f));
+        m.at<cv::Vec3b>(y, x)[c] =
+            static_cast<uint8_t>(std::lround(std::clamp(std::isfinite(v) ? v : 0.f, 0.f, 1.f) * 255.f));
       }
   return m;
 }
@@ -66,9 +67,15 @@ PredictionTracks tracks_of(const io::Sequence& sequence, const std::vector<Agent
   PredictionTracks p;
   for (auto* a : agents) {
     switch (a->spec().which) {
-      case io::Agent::kRight: p.right = to_hand_track(a->track, *sequence.initial.right); break;
-      case io::Agent::kLeft: p.left = to_hand_track(a->track, *sequence.initial.left); break;
-      case io::Agent::kObject: p.object = to_object_track(a->track, *sequence.initial.object); break;
+      case io::Agent::kRight:
+        p.right = to_hand_track(a->track, *sequence.initial.right);
+        break;
+      case io::Agent::kLeft:
+        p.left = to_hand_track(a->track, *sequence.initial.left);
+        break;
+      case io::Agent::kObject:
+        p.object = to_object_track(a->track, *sequence.initial.object);
+        break;
     }
   }
   p.object_points = object_points;
@@ -104,7 +111,8 @@ void write_prediction_folder(const fs::path& dir, const io::Sequence& sequence, 
 
 io::TriMesh posed_mesh(const AgentModel& agent, const io::Sequence& seq, int t) {
   if (t < 0 || t >= agent.track.frames)
-    throw std::out_of_range(fmt::format("posed_mesh: frame {} of {}, expected 0..{}", t, agent.name(), agent.track.frames - 1));
+    throw std::out_of_range(
+        fmt::format("posed_mesh: frame {} of {}, expected 0..{}", t, agent.name(), agent.track.frames - 1));
   if (agent.is_hand()) {
     const auto p = models::HandParams::from_vector(
         Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(agent.track.row(t)));
@@ -277,8 +285,11 @@ SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::pat
     if (oc.exr) {
       const size_t Pp = P;
       io::write_exr(out / "exr" / (stem + ".exr"), W, H,
-                    {{"R", img.color.data()}, {"G", img.color.data() + Pp}, {"B", img.color.data() + 2 * Pp},
-                     {"A", img.alpha.data()}, {"Z", img.depth.data()}});
+                    {{"R", img.color.data()},
+                     {"G", img.color.data() + Pp},
+                     {"B", img.color.data() + 2 * Pp},
+                     {"A", img.alpha.data()},
+                     {"Z", img.depth.data()}});
     }
     if (oc.renders || oc.video) {
       scene.forward(q, agents, t, side, frame);
@@ -297,7 +308,8 @@ SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const fs::pat
                          {"hand_pose", vec(r + models::kThetaOffset, models::kNumPose)},
                          {"betas", vec(r + models::kBetaOffset, models::kNumShape)},
                          {"transl", vec(r + models::kGammaOffset, 3)}};
-        if (oc.meshes) io::write_ply_mesh(out / "meshes" / fmt::format("{}_{}.ply", stem, a->name()), posed_mesh(*a, seq, t));
+        if (oc.meshes)
+          io::write_ply_mesh(out / "meshes" / fmt::format("{}_{}.ply", stem, a->name()), posed_mesh(*a, seq, t));
       } else {
         jf["object"] = {{"rotation", vec(r, 3)}, {"translation", vec(r + 3, 3)}, {"scale", a->spec().object_scale}};
         if (oc.meshes) io::write_ply_mesh(out / "meshes" / fmt::format("{}_object.ply", stem), posed_mesh(*a, seq, t));

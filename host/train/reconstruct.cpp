@@ -64,7 +64,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
 
   // What the run trains on besides its configuration: a resume must see the same inputs.
   const nlohmann::json run = {{"sequence", fs::absolute(o.sequence_dir).lexically_normal().string()},
-                              {"frames", [&] {
+                              {"frames",
+                               [&] {
                                  std::vector<int> f;
                                  for (const auto& fr : seq.frames) f.push_back(fr.source_index);
                                  return f;
@@ -77,16 +78,18 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   bool restart_joint = false;
   if (o.resume) {
     if (!fs::exists(config_file) || !fs::exists(run_file))
-      throw std::runtime_error(fmt::format("{}: nothing to resume (no config.json and run.json of an earlier run)", out.string()));
+      throw std::runtime_error(
+          fmt::format("{}: nothing to resume (no config.json and run.json of an earlier run)", out.string()));
     const TrainConfig stored = load_config(config_file);
     auto first_difference = [](const nlohmann::json& a, const nlohmann::json& b) {
       const auto diff = nlohmann::json::diff(a, b);
       return diff.empty() ? std::string("?") : diff[0].value("path", std::string("?"));
     };
     if (single_stage_key(stored) != single_stage_key(cfg))
-      throw std::runtime_error(fmt::format("{}: the earlier run used another configuration (first difference at '{}'); "
-                                           "resume without --config/--profile to use the stored one",
-                                           config_file.string(), first_difference(single_stage_key(stored), single_stage_key(cfg))));
+      throw std::runtime_error(
+          fmt::format("{}: the earlier run used another configuration (first difference at '{}'); "
+                      "resume without --config/--profile to use the stored one",
+                      config_file.string(), first_difference(single_stage_key(stored), single_stage_key(cfg))));
     // Only joint.* changed: stage 1 is reused, stage 2 starts again.
     restart_joint = resume_key(stored) != resume_key(cfg);
     nlohmann::json stored_run;
@@ -97,9 +100,10 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
       throw std::runtime_error(fmt::format("{}: not valid JSON: {}", run_file.string(), e.what()));
     }
     if (stored_run != run)
-      throw std::runtime_error(fmt::format("{}: the earlier run had other inputs (first difference at '{}'); resume with "
-                                           "the same sequence, frames, hand models and LPIPS weights",
-                                           run_file.string(), first_difference(stored_run, run)));
+      throw std::runtime_error(
+          fmt::format("{}: the earlier run had other inputs (first difference at '{}'); resume with "
+                      "the same sequence, frames, hand models and LPIPS weights",
+                      run_file.string(), first_difference(stored_run, run)));
   } else {
     // A fresh run never picks up another run's state.
     std::error_code ec;
@@ -113,14 +117,15 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   io::write_file_atomically(run_file, run.dump(2) + "\n");
   Progress progress(out / "train.log", o.quiet);
   std::vector<std::string> warnings;
-  progress.message(fmt::format("handsplat reconstruct: {} ({} frames, {}x{}, agents {}) -> {} [profile {}]",
-                               o.sequence_dir.string(), seq.num_frames(), seq.intrinsics.width, seq.intrinsics.height,
-                               [&] {
-                                 std::string s;
-                                 for (const auto& sp : specs) s += (s.empty() ? "" : ", ") + fmt::format("{} {}", sp.name(), sp.init.count);
-                                 return s;
-                               }(),
-                               out.string(), cfg.profile));
+  progress.message(fmt::format(
+      "handsplat reconstruct: {} ({} frames, {}x{}, agents {}) -> {} [profile {}]", o.sequence_dir.string(),
+      seq.num_frames(), seq.intrinsics.width, seq.intrinsics.height,
+      [&] {
+        std::string s;
+        for (const auto& sp : specs) s += (s.empty() ? "" : ", ") + fmt::format("{} {}", sp.name(), sp.init.count);
+        return s;
+      }(),
+      out.string(), cfg.profile));
   if (!lpips.weights) {
     warnings.push_back(lpips.warning);
     progress.message("warning: " + lpips.warning);
@@ -152,7 +157,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
                             {"frames", seq.num_frames()},
                             {"image_size", {seq.intrinsics.width, seq.intrinsics.height}},
                             {"device", fmt::format("{} {}", ctx.info().id(), ctx.info().name)}};
-  nlohmann::json metrics = nlohmann::json::object(), psnr = nlohmann::json::object(), timings = nlohmann::json::object();
+  nlohmann::json metrics = nlohmann::json::object(), psnr = nlohmann::json::object(),
+                 timings = nlohmann::json::object();
   nlohmann::json psnr_agent = nlohmann::json::object();
   auto record_psnr = [&](const std::string& stage, const SequencePsnr& p) {
     psnr[stage] = p.masked;
@@ -164,9 +170,9 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
     const auto ev = eval::evaluate_prediction_folder(dir, o.sequence_dir, o.models_dir);
     eval::write_evaluation_json(dir / "evaluation.json", ev);
     metrics[name] = metrics_json(ev);
-    progress.message(fmt::format("{}: CD_h {} cm², CD {} cm², F10 {} %", name,
-                                 ev.cd_h ? fmt::format("{:.2f}", *ev.cd_h) : "n/a", ev.cd ? fmt::format("{:.2f}", *ev.cd) : "n/a",
-                                 ev.f10 ? fmt::format("{:.1f}", *ev.f10) : "n/a"));
+    progress.message(
+        fmt::format("{}: CD_h {} cm², CD {} cm², F10 {} %", name, ev.cd_h ? fmt::format("{:.2f}", *ev.cd_h) : "n/a",
+                    ev.cd ? fmt::format("{:.2f}", *ev.cd) : "n/a", ev.f10 ? fmt::format("{:.1f}", *ev.f10) : "n/a"));
   };
   const bool has_object = seq.has(io::Agent::kObject);
   ocl::Profiler profiler;
@@ -262,7 +268,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   };
   std::vector<std::vector<ocl::KernelTiming>> single_kernels;
   for (const auto& j : single.jobs) single_kernels.push_back(j.kernels);
-  const nlohmann::json kj = {{"single", kernel_table(single_kernels)}, {"main_queue", kernel_table({profiler.collect()})}};
+  const nlohmann::json kj = {{"single", kernel_table(single_kernels)},
+                             {"main_queue", kernel_table({profiler.collect()})}};
 
   nlohmann::json stages = {{"single", nlohmann::json::object()}, {"joint", stage_json(joint)}};
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -279,7 +286,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   summary["config"] = to_json(cfg);
   io::write_file_atomically(out / "summary.json", summary.dump(2) + "\n");
   progress.message(fmt::format("PSNR in the masks: initial {:.2f} dB, single {:.2f} dB, joint {:.2f} dB",
-                               psnr["initial"].get<double>(), psnr["single"].get<double>(), psnr["joint"].get<double>()));
+                               psnr["initial"].get<double>(), psnr["single"].get<double>(),
+                               psnr["joint"].get<double>()));
   progress.message(fmt::format("done in {:.1f} s; wrote {}", since(), (out / "summary.json").string()));
   return summary;
 }

@@ -31,8 +31,8 @@ void Progress::iteration(const std::string& series, int iteration, int total, co
   for (const auto& t : report.terms) terms += fmt::format(" {} {:.4g}", t.name, t.value);
   const double rate = seconds > 0 ? iteration / seconds : 0.0;
   const int eta = rate > 0 ? static_cast<int>((total - iteration) / rate) : 0;
-  const std::string line = fmt::format("[{}] {}/{} | total {:.5g} |{} | {:.2f} it/s | ETA {}:{:02d}", series,
-                                       iteration, total, report.total(), terms, rate, eta / 60, eta % 60);
+  const std::string line = fmt::format("[{}] {}/{} | total {:.5g} |{} | {:.2f} it/s | ETA {}:{:02d}", series, iteration,
+                                       total, report.total(), terms, rate, eta / 60, eta % 60);
   std::lock_guard lock(mutex_);
   if (log_) log_ << line << '\n' << std::flush;
   if (quiet_) return;
@@ -41,8 +41,8 @@ void Progress::iteration(const std::string& series, int iteration, int total, co
     std::fflush(stdout);
     return;
   }
-  status_[series] = fmt::format("{} {}/{} {:.4g} ETA {}:{:02d}", series, iteration, total, report.total(), eta / 60,
-                                eta % 60);
+  status_[series] =
+      fmt::format("{} {}/{} {:.4g} ETA {}:{:02d}", series, iteration, total, report.total(), eta / 60, eta % 60);
   std::string s;
   for (const auto& [k, v] : status_) s += (s.empty() ? "" : " | ") + v;
   std::fputs(("\r\033[K" + s).c_str(), stdout);

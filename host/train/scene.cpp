@@ -34,7 +34,8 @@ void SceneRenderer::render(ocl::Queue& q, const raster::Camera& camera, ops::Ras
 
 void SceneRenderer::set_combined(ocl::Queue& q, const raster::Gaussians& g) {
   if (g.size() != offsets_.back())
-    throw std::invalid_argument(fmt::format("SceneRenderer::set_combined: {} Gaussians, expected {}", g.size(), offsets_.back()));
+    throw std::invalid_argument(
+        fmt::format("SceneRenderer::set_combined: {} Gaussians, expected {}", g.size(), offsets_.back()));
   combined_.upload(ctx_, q, g);
 }
 

@@ -31,8 +31,8 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
       sub_contexts.push_back(std::make_unique<ocl::Context>(h, opts));
     }
     if (sub_contexts.empty())
-      shared.progress->message(fmt::format("note: {} cannot be split into {} sub-devices; the jobs share it",
-                                           main.info().name, parts));
+      shared.progress->message(
+          fmt::format("note: {} cannot be split into {} sub-devices; the jobs share it", main.info().name, parts));
   }
   auto context_of = [&](size_t i) -> ocl::Context& {
     return sub_contexts.empty() ? main : *sub_contexts[i % sub_contexts.size()];
@@ -40,8 +40,8 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
   for (size_t i = 0; i < specs.size(); ++i)
     report.devices.push_back(sub_contexts.empty()
                                  ? fmt::format("{} {}", main.info().id(), main.info().name)
-                                 : fmt::format("{} {} (sub-device {} of {}, {} CUs)", main.info().id(), main.info().name,
-                                               i % sub_contexts.size(), sub_contexts.size(),
+                                 : fmt::format("{} {} (sub-device {} of {}, {} CUs)", main.info().id(),
+                                               main.info().name, i % sub_contexts.size(), sub_contexts.size(),
                                                context_of(i).info().compute_units));
 
   // A job that fails raises this flag so the others checkpoint and stop instead of running on.

@@ -40,12 +40,13 @@ class SingleJob {
         reg_(ctx),
         sum_(ctx),
         schedule_(cfg_.single.lr_means_init, cfg_.single.lr_means_final, std::max(cfg_.single.iterations, 1)),
-        frame_schedule_(cfg_.single.lr_frame, cfg_.single.lr_frame_final > 0 ? cfg_.single.lr_frame_final : cfg_.single.lr_frame,
+        frame_schedule_(cfg_.single.lr_frame,
+                        cfg_.single.lr_frame_final > 0 ? cfg_.single.lr_frame_final : cfg_.single.lr_frame,
                         std::max(cfg_.single.iterations, 1)) {
     tensors_ = model_.tensors();
     for (const auto& t : tensors_) {
-      const float lr = static_cast<float>(t.is_means                           ? cfg_.single.lr_means_init
-                                          : t.name == "planes"                 ? cfg_.single.lr_planes
+      const float lr = static_cast<float>(t.is_means                             ? cfg_.single.lr_means_init
+                                          : t.name == "planes"                   ? cfg_.single.lr_planes
                                           : t.name.rfind("deformation.", 0) == 0 ? cfg_.single.lr_deformation
                                                                                  : cfg_.single.lr_network);
       adams_.push_back(std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{t.name, 0, t.param->size(), lr}},
@@ -66,7 +67,8 @@ class SingleJob {
       lbs_targets_ = ocl::DeviceBuffer<float>(ctx, q_, std::span<const float>(spec.lbs_targets));
     }
     series_ = "single/" + spec.name();
-    temporal_ = {cfg_.single.weights.smooth_joints, cfg_.single.weights.smooth_global_orient, cfg_.single.weights.smooth_pose};
+    temporal_ = {cfg_.single.weights.smooth_joints, cfg_.single.weights.smooth_global_orient,
+                 cfg_.single.weights.smooth_pose};
     if (spec.is_hand() && temporal_.joints > 0)
       for (int f = 0; f < spec.initial.frames; ++f) {
         const auto p = models::HandParams::from_vector(
@@ -124,8 +126,10 @@ class SingleJob {
     if (!lbs_targets_.empty()) {
       v_lbs_.resize(ctx_, n * models::kNumJoints);
       v_lbs_.fill(q_, 0.f);
-      report.add("lbs", lbs_.forward_backward(q_, model_.net.lbs_weights(), lbs_targets_, n, static_cast<float>(w.lbs), v_lbs_),
-                 w.lbs);
+      report.add(
+          "lbs",
+          lbs_.forward_backward(q_, model_.net.lbs_weights(), lbs_targets_, n, static_cast<float>(w.lbs), v_lbs_),
+          w.lbs);
       v_lbs = &v_lbs_;
     }
     model_.net.backward(q_, ggrads_, model_.grads, v_lbs);
@@ -134,7 +138,9 @@ class SingleJob {
     report.check_finite();
     for (const auto& tensor : tensors_)
       if (!std::isfinite(sum_.sum_squares(q_, *tensor.grad, 0, tensor.grad->size())))
-        throw std::runtime_error(fmt::format("{}: gradient of '{}' is not finite (or its squared norm overflows) at iteration {}", series_, tensor.name, it));
+        throw std::runtime_error(
+            fmt::format("{}: gradient of '{}' is not finite (or its squared norm overflows) at iteration {}", series_,
+                        tensor.name, it));
     std::vector<double> g_track(model_.track.values.size(), 0.0);
     if (cfg_.single.learn_frame_params) {
       const auto g = model_.frame_gradient(t, model_.grads.transforms, model_.is_hand() ? &jac : nullptr);
@@ -160,15 +166,15 @@ class SingleJob {
       if (tensors_[i].is_means) adams_[i]->set_lr(tensors_[i].name, static_cast<float>(schedule_(it)));
       adams_[i]->step(q_, *tensors_[i].param, *tensors_[i].grad, it);
     }
-    if (cfg_.single.learn_frame_params && it >= cfg_.single.frame_params_from)
-    {
+    if (cfg_.single.learn_frame_params && it >= cfg_.single.frame_params_from) {
       const double lr = cfg_.single.lr_frame_final > 0 ? frame_schedule_(it) : cfg_.single.lr_frame;
       if (cfg_.single.frame_optimizer == "lazy")
         lazy_row_adam_step(model_.track.values, g_track, model_.track.width, track_adam_, row_steps_, lr);
       else
         dense_adam_step(model_.track.values, g_track, track_adam_, lr);
       if (shared_schedule_ && it >= cfg_.single.frame_shared_from)
-        shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_, (*shared_schedule_)(it));
+        shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_,
+                                (*shared_schedule_)(it));
     }
     return report;
   }
@@ -246,12 +252,12 @@ class SingleJob {
   std::vector<NamedTensor> tensors_;
   std::vector<std::unique_ptr<ops::Adam>> adams_;
   HostAdamState track_adam_;
-  HostAdamState shared_adam_;  // single.lr_frame_shared: the sequence-wide correction, [width]
+  HostAdamState shared_adam_;   // single.lr_frame_shared: the sequence-wide correction, [width]
   std::vector<int> row_steps_;  // single.frame_optimizer "lazy": steps taken by each frame's row
   // The released code's L_LBS targets at the current canonical centres (single.lbs_target_every).
   void refresh_lbs_targets() {
-    const auto targets = ops::lbs_targets(model_.spec().hand->data(), model_.net.means.read(q_),
-                                          ops::released_lbs_target_options());
+    const auto targets =
+        ops::lbs_targets(model_.spec().hand->data(), model_.net.means.read(q_), ops::released_lbs_target_options());
     lbs_targets_.write(q_, targets);
   }
 

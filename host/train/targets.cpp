@@ -17,11 +17,13 @@ TargetImages::TargetImages(const io::Sequence& sequence)
   for (size_t t = 0; t < sequence.frames.size(); ++t) {
     const auto& f = sequence.frames[t];
     if (f.image.empty() || f.image.cols != width_ || f.image.rows != height_ || f.image.type() != CV_8UC3)
-      throw std::invalid_argument(fmt::format("frame {} ({}): image not loaded as {}x{} RGB", t, f.image_file.string(), width_, height_));
+      throw std::invalid_argument(
+          fmt::format("frame {} ({}): image not loaded as {}x{} RGB", t, f.image_file.string(), width_, height_));
     for (io::Agent a : agents_) {
       const cv::Mat& m = f.masks[static_cast<int>(a)];
       if (m.empty() || m.cols != width_ || m.rows != height_ || m.type() != CV_8UC1)
-        throw std::invalid_argument(fmt::format("frame {}: the {} mask is not loaded as {}x{}", t, io::agent_name(a), width_, height_));
+        throw std::invalid_argument(
+            fmt::format("frame {}: the {} mask is not loaded as {}x{}", t, io::agent_name(a), width_, height_));
     }
   }
 }
@@ -79,7 +81,8 @@ std::optional<double> masked_psnr(const std::vector<float>& pred, const std::vec
                                   const std::vector<float>& mask) {
   const size_t P = mask.size();
   if (pred.size() != 3 * P || gt.size() != 3 * P)
-    throw std::invalid_argument(fmt::format("masked_psnr: images of {} and {} floats for a mask of {}", pred.size(), gt.size(), P));
+    throw std::invalid_argument(
+        fmt::format("masked_psnr: images of {} and {} floats for a mask of {}", pred.size(), gt.size(), P));
   double se = 0;
   size_t count = 0;
   for (size_t p = 0; p < P; ++p) {

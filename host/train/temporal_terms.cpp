@@ -15,7 +15,8 @@ double sign(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
 
 int temporal_neighbour(int t, int frames) {
   if (frames < 2 || t < 0 || t >= frames)
-    throw std::invalid_argument(fmt::format("temporal_neighbour: frame {} of {}, expected 0 <= t < frames and frames >= 2", t, frames));
+    throw std::invalid_argument(
+        fmt::format("temporal_neighbour: frame {} of {}, expected 0 <= t < frames and frames >= 2", t, frames));
   return t > 0 ? t - 1 : t + 1;
 }
 
@@ -28,7 +29,8 @@ TemporalValue temporal_terms(const std::vector<double>& track, int frames, int t
     throw std::invalid_argument(fmt::format("temporal_terms: track {} and grad {} values, expected frames*61 = {}",
                                             track.size(), grad.size(), want));
   if (w.joints > 0 && initial_joints.size() != static_cast<size_t>(frames))
-    throw std::invalid_argument(fmt::format("temporal_terms: {} initial joint sets for {} frames", initial_joints.size(), frames));
+    throw std::invalid_argument(
+        fmt::format("temporal_terms: {} initial joint sets for {} frames", initial_joints.size(), frames));
   const int n = temporal_neighbour(t, frames);
   const double* rt = track.data() + static_cast<size_t>(t) * P;
   const double* rn = track.data() + static_cast<size_t>(n) * P;

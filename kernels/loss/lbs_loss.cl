@@ -6,11 +6,11 @@
 #include "common/lane_sum.clh"
 
 __kernel void lbs_loss(const uint n,
-                       const float scale,               // λ / (16 n): the mean's weight
-                       __global const float* weights,   // [n, 16]
-                       __global const float* targets,   // [n, 16]
-                       __global float* sq,              // [n] out: Σ_j (w − t)²
-                       __global float* grad) {          // [n, 16] accumulated
+                       const float scale,              // λ / (16 n): the mean's weight
+                       __global const float* weights,  // [n, 16]
+                       __global const float* targets,  // [n, 16]
+                       __global float* sq,             // [n] out: Σ_j (w − t)²
+                       __global float* grad) {         // [n, 16] accumulated
   const uint i = get_global_id(0);
   if (i >= n) return;
   const float16 d = vload16(i, weights) - vload16(i, targets);

@@ -4,12 +4,14 @@
 // paper's wording, a random colour per iteration in the released code's practice); both terms are
 // written per element for the deterministic sum (kernels/optim/reduce.cl) and their weighted
 // derivative is added into the gradient image. Also mask_union (u = max over the agents' masks) and
-// mask_composite (m·x + (1 − m)·b, what the released code feeds SSIM) with its vjp. Partners: host/ops/loss/mask_loss.cpp,
-// host/ref/loss/losses.cpp (reference), tests/ops/test_loss_mask.cpp.
+// mask_composite (m·x + (1 − m)·b, what the released code feeds SSIM) with its vjp. Partners:
+// host/ops/loss/mask_loss.cpp, host/ref/loss/losses.cpp (reference), tests/ops/test_loss_mask.cpp.
 #include "common/defs.clh"
 #include "common/row16.clh"
 
-float channel_of(const int c, const float b0, const float b1, const float b2) { return c == 0 ? b0 : (c == 1 ? b1 : b2); }
+float channel_of(const int c, const float b0, const float b1, const float b2) {
+  return c == 0 ? b0 : (c == 1 ? b1 : b2);
+}
 
 // global (ceil(W/16), H, C). w_in and w_bg are the terms' weights times their normalisers (1/(C·H·W)
 // for means over the image, 1/area for the released code's); b0..b2 the background colour (channel

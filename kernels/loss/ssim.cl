@@ -31,9 +31,9 @@ __kernel void ssim_products(const int width, const int height,
 
 // global (ceil(W/16), H, planes): horizontal window.
 __kernel void ssim_blur_h(const int width, const int height,
-                          __constant float* win,    // [11]
-                          __global const float* in, // [planes, H, W]
-                          __global float* out) {    // [planes, H, W]
+                          __constant float* win,     // [11]
+                          __global const float* in,  // [planes, H, W]
+                          __global float* out) {     // [planes, H, W]
   const int x0 = get_global_id(0) * 16, y = get_global_id(1), p = get_global_id(2);
   if (x0 >= width) return;
   const size_t row = ((size_t)p * height + y) * width;
@@ -44,9 +44,9 @@ __kernel void ssim_blur_h(const int width, const int height,
 
 // global (ceil(W/16), H, planes): vertical window.
 __kernel void ssim_blur_v(const int width, const int height,
-                          __constant float* win,    // [11]
-                          __global const float* in, // [planes, H, W]
-                          __global float* out) {    // [planes, H, W]
+                          __constant float* win,     // [11]
+                          __global const float* in,  // [planes, H, W]
+                          __global float* out) {     // [planes, H, W]
   const int x0 = get_global_id(0) * 16, y = get_global_id(1), p = get_global_id(2);
   if (x0 >= width) return;
   const size_t plane = (size_t)p * height * width;
@@ -92,10 +92,10 @@ __kernel void ssim_map(const int width, const int height, const float c1, const 
 
 // global (ceil(W/16), H, C): grad += weight · (G∗a + 2x G∗b + y G∗c).
 __kernel void ssim_grad(const int width, const int height, const float weight,
-                        __global const float* pred,  // [C, H, W]
-                        __global const float* gt,    // [C, H, W]
-                        __global const float* gcoef, // [3, C, H, W] blurred coefficients
-                        __global float* grad) {      // [C, H, W] accumulated
+                        __global const float* pred,   // [C, H, W]
+                        __global const float* gt,     // [C, H, W]
+                        __global const float* gcoef,  // [3, C, H, W] blurred coefficients
+                        __global float* grad) {       // [C, H, W] accumulated
   const int x0 = get_global_id(0) * 16, y = get_global_id(1), c = get_global_id(2);
   if (x0 >= width) return;
   const size_t plane = (size_t)width * height, cp = get_global_size(2) * plane;

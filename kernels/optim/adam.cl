@@ -5,10 +5,10 @@
 // host/ref/optim/adam.cpp (reference), tests/ops/test_optim_adam.cpp.
 #include "common/defs.clh"
 
-__kernel void adam_step(const uint offset,        // first parameter of the group
-                        const uint count,         // parameters in the group
-                        const float step_size,    // lr / (1 − β1^t)
-                        const float inv_sqrt_bc2, // 1 / √(1 − β2^t)
+__kernel void adam_step(const uint offset,         // first parameter of the group
+                        const uint count,          // parameters in the group
+                        const float step_size,     // lr / (1 − β1^t)
+                        const float inv_sqrt_bc2,  // 1 / √(1 − β2^t)
                         const float beta1, const float beta2, const float eps,
                         __global float* params,       // [total]
                         __global const float* grads,  // [total]

@@ -142,8 +142,8 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       for (int c = 0; c < CHANNELS; ++c) {
         const float col = B.col[k * CHANNELS + c];
         out[PARTIAL_COLOR + c] = lane_sumW(w * dC[c]);
-        v_alpha_px += ((floatW)(col) - S[c]) * dC[c];
-        S[c] = select(S[c], (floatW)(col) * alpha + one_minus * S[c], ok);
+        v_alpha_px += ((floatW)(col)-S[c]) * dC[c];
+        S[c] = select(S[c], (floatW)(col)*alpha + one_minus * S[c], ok);
       }
       v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);

@@ -14,13 +14,13 @@ __kernel void gather_tile_counts(const uint n,
 }
 
 __kernel void emit_tile_keys(const uint n, const uint tiles_x,
-                             __global const uint* order,         // [n] Gaussians by depth
-                             __global const uint* offsets,       // [n] exclusive scan of counts_sorted
-                             __global const int* tile_rect,      // [n, 4] x0, x1, y0, y1
-                             __global uint* keys,                // [pairs] out: tile id
-                             __global uint* vals,                // [pairs] out: emission index
-                             __global uint* pair_gaussian,       // [pairs] out: Gaussian of the pair
-                             __global uint* gauss_offset) {      // [n] out: first emission index
+                             __global const uint* order,     // [n] Gaussians by depth
+                             __global const uint* offsets,   // [n] exclusive scan of counts_sorted
+                             __global const int* tile_rect,  // [n, 4] x0, x1, y0, y1
+                             __global uint* keys,            // [pairs] out: tile id
+                             __global uint* vals,            // [pairs] out: emission index
+                             __global uint* pair_gaussian,   // [pairs] out: Gaussian of the pair
+                             __global uint* gauss_offset) {  // [n] out: first emission index
   const uint s = get_global_id(0);
   if (s >= n) return;
   const uint g = order[s];

@@ -25,11 +25,11 @@ __kernel void radix_histogram(const uint n, const uint chunk, const uint shift, 
 }
 
 __kernel void radix_scatter(const uint n, const uint chunk, const uint shift, const uint radix,
-                            __global const uint* keys_in,    // [n]
-                            __global const uint* vals_in,    // [n]
-                            __global const uint* offsets,    // [radix, chunks] scanned hist
-                            __global uint* keys_out,         // [n]
-                            __global uint* vals_out) {       // [n]
+                            __global const uint* keys_in,  // [n]
+                            __global const uint* vals_in,  // [n]
+                            __global const uint* offsets,  // [radix, chunks] scanned hist
+                            __global uint* keys_out,       // [n]
+                            __global uint* vals_out) {     // [n]
   __local uint l_next[MAX_RADIX];
   const uint b = get_global_id(0);
   const uint chunks = get_global_size(0);
@@ -60,11 +60,11 @@ __kernel void radix_histogram(const uint n, const uint chunk, const uint shift, 
 }
 
 __kernel void radix_scatter(const uint n, const uint chunk, const uint shift, const uint radix,
-                            __global const uint* keys_in,    // [n]
-                            __global const uint* vals_in,    // [n]
-                            __global uint* offsets,          // [radix, chunks] scanned hist; consumed
-                            __global uint* keys_out,         // [n]
-                            __global uint* vals_out) {       // [n]
+                            __global const uint* keys_in,  // [n]
+                            __global const uint* vals_in,  // [n]
+                            __global uint* offsets,        // [radix, chunks] scanned hist; consumed
+                            __global uint* keys_out,       // [n]
+                            __global uint* vals_out) {     // [n]
   const uint b = get_global_id(0);
   const uint chunks = get_global_size(0);
   const uint begin = b * chunk;

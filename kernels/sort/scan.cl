@@ -21,8 +21,8 @@ __kernel void scan_chunk_sums(const uint n, const uint chunk,
 
 // One work-item: sums[i] <- Σ_{k<i} sums[k]; total[0] <- Σ sums.
 __kernel void scan_chunk_offsets(const uint chunks,
-                                 __global uint* sums,    // [chunks]
-                                 __global uint* total) { // [1]
+                                 __global uint* sums,     // [chunks]
+                                 __global uint* total) {  // [1]
   if (get_global_id(0) != 0) return;
   uint acc = 0u;
   for (uint i = 0; i < chunks; ++i) {

@@ -2,10 +2,10 @@
 // vectorises best), with a scalar tail. Partners: host/ops/util (callers), tests/cl/test_runtime.cpp.
 #include "common/defs.clh"
 
-__kernel void axpy(const uint n,               // element count
-                   const float a,              //
-                   __global const float* x,    // [n]
-                   __global float* y) {        // [n]
+__kernel void axpy(const uint n,             // element count
+                   const float a,            //
+                   __global const float* x,  // [n]
+                   __global float* y) {      // [n]
   const uint base = (uint)get_global_id(0) * 16u;
   if (base >= n) return;
   if (base + 16u <= n) {

@@ -6,8 +6,8 @@
 #include <fstream>
 
 #include "handsplat/batch/manifest.hpp"
-#include "support/temp_dir.hpp"
 #include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -18,7 +18,9 @@ using nlohmann::json;
 batch::Manifest parse(const json& j) { return batch::parse_manifest(j, "sets/m.json", "/data/sets"); }
 
 // The message parse(j) throws.
-std::string manifest_error(const json& j) { return error_of([&] { parse(j); }); }
+std::string manifest_error(const json& j) {
+  return error_of([&] { parse(j); });
+}
 
 json valid() {
   return json::parse(R"({"format": "handsplat-manifest", "version": 1, "output": "../runs/test", "profile": "fast",

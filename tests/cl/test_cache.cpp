@@ -1,11 +1,11 @@
 // The on-disk program binary cache: a second context loads instead of compiling, options are part
 // of the key, corrupt entries (bad checksum, or bytes the driver rejects) are discarded and rebuilt,
 // and an entry another device or driver wrote never reaches this driver.
-#include <optional>
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include "handsplat/cl/binary_cache.hpp"
 #include "handsplat/cl/buffer.hpp"

@@ -85,15 +85,17 @@ TEST_F(Runtime, LocalMemoryBeyondTheDeviceNamesKernelNeedAndLimit) {
   // A kernel that declares more local memory than the device has: some drivers refuse to build it,
   // the others must be stopped at launch with the need and the limit (not a bare CL_OUT_OF_RESOURCES).
   const cl_ulong device_bytes = ctx_.info().local_mem_bytes;
-  const std::string src = "__kernel void too_local(__global float* out) {\n"
-                          "  __local float big[LOCAL_FLOATS];\n"
-                          "  big[get_local_id(0)] = 1.f;\n"
-                          "  barrier(CLK_LOCAL_MEM_FENCE);\n"
-                          "  out[get_global_id(0)] = big[LOCAL_FLOATS - 1 - get_local_id(0)];\n"
-                          "}\n";
+  const std::string src =
+      "__kernel void too_local(__global float* out) {\n"
+      "  __local float big[LOCAL_FLOATS];\n"
+      "  big[get_local_id(0)] = 1.f;\n"
+      "  barrier(CLK_LOCAL_MEM_FENCE);\n"
+      "  out[get_global_id(0)] = big[LOCAL_FLOATS - 1 - get_local_id(0)];\n"
+      "}\n";
   cl::Program program;
   try {
-    program = ctx_.program_from_source("too_local.cl", src, "-DLOCAL_FLOATS=" + std::to_string(device_bytes / 4 + 1024));
+    program =
+        ctx_.program_from_source("too_local.cl", src, "-DLOCAL_FLOATS=" + std::to_string(device_bytes / 4 + 1024));
   } catch (const ocl::BuildError&) {
     GTEST_SKIP() << "this driver refuses to build a kernel beyond its local memory";
   }

@@ -22,7 +22,6 @@ namespace fs = std::filesystem;
 
 class AtomicFileTest : public ::testing::Test {
  protected:
-
   std::vector<std::string> entries() const { return tmp_.entries(); }
   static std::string read(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);

@@ -1,6 +1,5 @@
 // Tests for the camera JSON reader/writer (host/io/camera_json.cpp): bit-exact round trip, the optional
 // near, accepted number spellings, and every validation error naming the file and the field.
-#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -10,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 

@@ -2,7 +2,6 @@
 // renderer's five channels at a non-square size, half/offset files written with Imf directly, the RGB
 // weights reader and its errors, the PNG writer's clamping, rounding and channel order, and its bytes against
 // cv::imencode's (the program encodes with libpng itself so it need not map OpenCV's imgcodecs; docs/startup.md).
-#include <optional>
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
@@ -19,6 +18,7 @@
 #include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -27,8 +27,8 @@
 #include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/png_image.hpp"
 #include "support/error_of.hpp"
-#include "support/temp_dir.hpp"
 #include "support/random_data.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -271,8 +271,9 @@ TEST_F(ImageFileTest, PngBytesEqualOpenCvs) {
     for (int x = 0; x < 64; ++x)
       for (int c = 0; c < 3; ++c) {
         const float v = rgb[(y * 64 + x) * 3 + c];
-        bgr.at<cv::Vec3b>(y, x)[2 - c] =
-            static_cast<unsigned char>(!(v > 0.0f) ? 0 : v >= 1.0f ? 255 : std::lround(v * 255.0f));
+        bgr.at<cv::Vec3b>(y, x)[2 - c] = static_cast<unsigned char>(!(v > 0.0f) ? 0
+                                                                    : v >= 1.0f ? 255
+                                                                                : std::lround(v * 255.0f));
       }
   std::vector<unsigned char> want;
   ASSERT_TRUE(cv::imencode(".png", bgr, want));

@@ -2,7 +2,6 @@
 // bit-exact round trips, hand-written files in every accepted encoding, the channel-major f_rest mapping
 // on a hand-made example, the chain rule against central differences, every validation error, and the
 // bundled sample scene (data/scenes/).
-#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>

@@ -11,8 +11,8 @@
 #include "handsplat/io/lpips_weights.hpp"
 #include "handsplat/io/npy.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
-#include "support/temp_dir.hpp"
 #include "support/skip.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat {
 namespace {

@@ -1,7 +1,6 @@
 // Mesh I/O (host/io/mesh_io.cpp): OBJ and PLY (ASCII, binary LE/BE) round trips against hand-written
 // files, polygon triangulation, and the error messages for every kind of broken file.
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <algorithm>
@@ -152,8 +151,10 @@ TEST(MeshIo, ErrorsNameTheFileAndTheProblem) {
        "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
        "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\nabc",
        "file ends inside vertex 0"},
-      {"points.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
-                     "end_header\n0 0 0\n", "no element 'face'"},
+      {"points.ply",
+       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n0 0 0\n",
+       "no element 'face'"},
       {"nohead.ply", "ply\nformat ascii 1.0\nelement vertex 1\n", "no 'end_header'"},
       {"notply.ply", "solid stl\n", "not a PLY file"},
       {"mesh.stl", "solid\n", "unknown mesh extension '.stl'"},

@@ -345,8 +345,8 @@ TEST(Sequence, HoldLabelMap) {
   io::SequenceLoadOptions opt;
   opt.count = 2;
   const io::Sequence r = io::load_sequence(dir, opt);
-  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[0]), 9);   // right: 150
-  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[1]), 4);   // left: 250
-  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[2]), 4);   // object: 50
+  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[0]), 9);  // right: 150
+  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[1]), 4);  // left: 250
+  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[2]), 4);  // object: 50
   EXPECT_EQ(r.frames[1].masks[0].at<uint8_t>(2, 2), 1);
 }

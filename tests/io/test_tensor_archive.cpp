@@ -1,7 +1,6 @@
 // Tests for the checkpoint container (host/io/tensor_archive.cpp): bit-exact round trips of every dtype and of
 // the metadata, the documented message for each kind of damage (bad magic, future version, every truncation
 // point, a flipped byte, a malformed header table) and for each accessor misuse, and atomic replacement.
-#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -12,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>

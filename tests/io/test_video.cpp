@@ -14,8 +14,8 @@
 #include <vector>
 
 #include "handsplat/io/video.hpp"
-#include "support/temp_dir.hpp"
 #include "support/skip.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
@@ -41,7 +41,6 @@ std::vector<cv::Mat> colour_frames() {
 
 class VideoTest : public ::testing::Test {
  protected:
-
   std::vector<std::string> entries() const { return tmp_.entries(); }
 
   // Reads every frame back and compares its mean colour (converted to RGB) with kColours.

@@ -7,8 +7,8 @@
 
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
-#include "support/temp_dir.hpp"
 #include "support/skip.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 
@@ -26,8 +26,8 @@ TEST(ConvertMano, ConvertedFakeManoLoadsInCpp) {
   const std::string tool = py + (src / "tools/convert_mano.py").string() + " ";
   const std::string right = tool + (dir / "MANO_RIGHT.pkl").string() + " " + (dir / "right").string() + " > /dev/null";
   const std::string left = tool + (dir / "MANO_LEFT.pkl").string() + " " + (dir / "left").string() + " > /dev/null";
-  const std::string fixed = tool + (dir / "MANO_LEFT.pkl").string() + " " + (dir / "fixed").string() +
-                            " --fix-left-shapedirs > /dev/null";
+  const std::string fixed =
+      tool + (dir / "MANO_LEFT.pkl").string() + " " + (dir / "fixed").string() + " --fix-left-shapedirs > /dev/null";
   ASSERT_EQ(std::system(right.c_str()), 0) << right;
   ASSERT_EQ(std::system(left.c_str()), 0) << left;
   ASSERT_EQ(std::system(fixed.c_str()), 0) << fixed;

@@ -11,8 +11,8 @@
 #include "handsplat/io/npy.hpp"
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
-#include "support/temp_dir.hpp"
 #include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 
@@ -71,7 +71,7 @@ HandModelData chain_model() {
   for (int k = 0; k < kNumJoints; ++k) d.weights(k, k) = 1;
   d.weights(16, 2) = 1;
   d.shapedirs = RowMatrixXd::Zero(3 * V, kNumShape);
-  d.shapedirs(3 * 1 + 0, 0) = 0.02;    // β0 moves vertex (= joint) 1 along x
+  d.shapedirs(3 * 1 + 0, 0) = 0.02;  // β0 moves vertex (= joint) 1 along x
   d.posedirs = RowMatrixXd::Zero(3 * V, kNumPoseFeatures);
   d.posedirs(3 * 16 + 1, 9 * 1 + 1) = 0.01;  // vertex 16, y += 0.01 · (R_2 - I)[0][1]
   d.hands_mean.setZero();
@@ -82,8 +82,8 @@ HandModelData chain_model() {
 TEST(HandModel, HandComputedChainWithBlendShapes) {
   HandModel m(chain_model());
   HandParams p;
-  p.global_orient = Eigen::Vector3d(M_PI / 2, 0, 0);  // 90° about x, about joint 0
-  p.pose.segment<3>(0) = Eigen::Vector3d(0, 0, M_PI / 2);  // index1: 90° about z
+  p.global_orient = Eigen::Vector3d(M_PI / 2, 0, 0);        // 90° about x, about joint 0
+  p.pose.segment<3>(0) = Eigen::Vector3d(0, 0, M_PI / 2);   // index1: 90° about z
   p.pose.segment<3>(3) = Eigen::Vector3d(0, 0, -M_PI / 2);  // index2: -90° about z
   p.shape(0) = 0.5;
   p.transl = Eigen::Vector3d(1, 2, 3);
@@ -136,10 +136,10 @@ TEST(HandModel, RestPoseJointsAreRegressorTimesTemplate) {
 }
 
 TEST(HandModel, JointOrderTables) {
-  const char* standard[kNumJoints21] = {"wrist",      "thumb1",   "thumb2", "thumb3", "thumb_tip", "index1",
-                                        "index2",     "index3",   "index_tip", "middle1", "middle2", "middle3",
-                                        "middle_tip", "ring1",    "ring2",  "ring3",  "ring_tip",  "pinky1",
-                                        "pinky2",     "pinky3",   "pinky_tip"};
+  const char* standard[kNumJoints21] = {"wrist",      "thumb1", "thumb2",    "thumb3",  "thumb_tip", "index1",
+                                        "index2",     "index3", "index_tip", "middle1", "middle2",   "middle3",
+                                        "middle_tip", "ring1",  "ring2",     "ring3",   "ring_tip",  "pinky1",
+                                        "pinky2",     "pinky3", "pinky_tip"};
   for (int i = 0; i < kNumJoints21; ++i) EXPECT_STREQ(kJointNames[kStandardFromJoints21[i]], standard[i]) << i;
   for (int k = 1; k < kNumJoints; ++k) EXPECT_LT(kManoParents[k], k);
   // The fingertips follow their own finger's last joint in the procedural hand (thumb, index, middle, ring, pinky).
@@ -175,18 +175,20 @@ void check_jacobians(const HandModel& m, const HandParams& p, const std::string&
     for (int j = 0; j < kNumJoints21; ++j)
       for (int c = 0; c < 3; ++c) {
         const double fd = (op.joints21(j, c) - om.joints21(j, c)) / (2 * h);
-        ASSERT_NEAR(jac.joints21(3 * j + c, q), fd, kTol) << what << ": d joints21[" << kJointNames[j] << "][" << c
-                                                           << "] / d param " << q;
+        ASSERT_NEAR(jac.joints21(3 * j + c, q), fd, kTol)
+            << what << ": d joints21[" << kJointNames[j] << "][" << c << "] / d param " << q;
       }
     for (int k = 0; k < kNumJoints; ++k)
       for (int e = 0; e < 12; ++e) {
         const double fd = (op.transforms(k, e) - om.transforms(k, e)) / (2 * h);
-        ASSERT_NEAR(jac.transforms(12 * k + e, q), fd, kTol) << what << ": d A_" << k << "[" << e << "] / d param " << q;
+        ASSERT_NEAR(jac.transforms(12 * k + e, q), fd, kTol)
+            << what << ": d A_" << k << "[" << e << "] / d param " << q;
       }
     for (int v = 0; v < m.num_vertices(); ++v)
       for (int c = 0; c < 3; ++c) {
         const double fd = (op.vertices(v, c) - om.vertices(v, c)) / (2 * h);
-        ASSERT_NEAR(jac.vertices(3 * v + c, q), fd, kTol) << what << ": d vertex " << v << "[" << c << "] / d param " << q;
+        ASSERT_NEAR(jac.vertices(3 * v + c, q), fd, kTol)
+            << what << ": d vertex " << v << "[" << c << "] / d param " << q;
       }
   }
 }
@@ -250,7 +252,11 @@ TEST(HandModel, FlatHandMeanBothWays) {
   EXPECT_LT((flat.vertices - m.data().v_template).cwiseAbs().maxCoeff(), 1e-7) << "float32 weights";
   EXPECT_GT((curled.vertices - flat.vertices).cwiseAbs().maxCoeff(), 0.01) << "hands_mean is a visible curl";
   // Same thing for arbitrary θ, and the full pose reported.
-  const HandOutput a = m.forward([&] { HandParams q = p; q.pose += m.data().hands_mean; return q; }());
+  const HandOutput a = m.forward([&] {
+    HandParams q = p;
+    q.pose += m.data().hands_mean;
+    return q;
+  }());
   m.set_flat_hand_mean(false);
   const HandOutput b = m.forward(p);
   EXPECT_LT((a.vertices - b.vertices).cwiseAbs().maxCoeff(), 1e-14);

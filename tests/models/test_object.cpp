@@ -63,7 +63,8 @@ TEST(Object, BuiltinShapesAreClosedOutwardAndSized) {
   // Rounded box of 0.16 x 0.10 x 0.09 with 8 mm edges: volume = box - edge and corner losses,
   // V = abc - (4 - π) r² (a + b + c - 6r) - (8 - 4π/3) r³ (exact for a rounded box).
   const double a = 0.16, b = 0.10, c = 0.09, r = 0.008;
-  const double want = a * b * c - (4 - std::numbers::pi) * r * r * (a + b + c - 6 * r) - (8 - 4 * std::numbers::pi / 3) * r * r * r;
+  const double want =
+      a * b * c - (4 - std::numbers::pi) * r * r * (a + b + c - 6 * r) - (8 - 4 * std::numbers::pi / 3) * r * r * r;
   const io::TriMesh box = models::make_builtin_object("box");
   EXPECT_NEAR(volume(box), want, 0.01 * want);  // tessellation of the rounded edges
   const Eigen::Vector3d ext = box.vertices.colwise().maxCoeff() - box.vertices.colwise().minCoeff();

@@ -1,7 +1,7 @@
 // Synthetic generator (host/models/synth/*.cpp): identical files for a seed, masks against the posed
-// ground-truth meshes projected by the test itself (and equal to the generator's ID buffer), ground-truth vertices equal
-// to the hand model's output, hands touching the object while they hold it, and an initial estimate
-// that is clearly worse than the truth by default and exact at noise 0.
+// ground-truth meshes projected by the test itself (and equal to the generator's ID buffer), ground-truth vertices
+// equal to the hand model's output, hands touching the object while they hold it, and an initial estimate that is
+// clearly worse than the truth by default and exact at noise 0.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -122,7 +122,8 @@ cv::Mat silhouette(const raster::Camera& cam, const io::Points3& vertices, const
     px[static_cast<size_t>(v)] = {cam.fx * x.x() / x.z() + cam.cx, cam.fy * x.y() / x.z() + cam.cy};
   }
   for (Eigen::Index f = 0; f < faces.rows(); ++f) {
-    const auto i = static_cast<size_t>(faces(f, 0)), j = static_cast<size_t>(faces(f, 1)), k = static_cast<size_t>(faces(f, 2));
+    const auto i = static_cast<size_t>(faces(f, 0)), j = static_cast<size_t>(faces(f, 1)),
+               k = static_cast<size_t>(faces(f, 2));
     if (!front[i] || !front[j] || !front[k]) continue;
     const Eigen::Vector2d p[3] = {px[i], px[j], px[k]};
     const double area = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();

@@ -8,11 +8,11 @@
 #include <cmath>
 #include <random>
 
-#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/models/hand_model.hpp"
-#include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/models/pose_transforms.hpp"
+#include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/ref/tolerances.hpp"
 #include "models/hand_test_util.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/finite_diff.hpp"
@@ -243,12 +243,14 @@ TEST_F(AgentKernels, PoseMatchesReference) {
     const std::string what = "K=" + std::to_string(K) + " n=" + std::to_string(n) + " ";
     expect_near(means.read(queue_), want.means, ref::tol::kPoseMeans.atol, ref::tol::kPoseMeans.rtol, what + "means");
     expect_near(quats.read(queue_), want.quats, ref::tol::kPoseQuats.atol, ref::tol::kPoseQuats.rtol, what + "quats");
-    expect_near(scales.read(queue_), want.scales, ref::tol::kPoseScales.atol, ref::tol::kPoseScales.rtol, what + "scales");
+    expect_near(scales.read(queue_), want.scales, ref::tol::kPoseScales.atol, ref::tol::kPoseScales.rtol,
+                what + "scales");
     const auto G = ref::pose_vjp(K, to_d(c.A), to_d(c.Q), c.scale, to_d(c.x), to_d(c.q), to_d(c.s), to_d(c.w),
                                  to_d(c.vm), to_d(c.vq), to_d(c.vs));
     expect_near(g.x.read(queue_), G.x, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_x");
     expect_near(g.q.read(queue_), G.q, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_q");
-    expect_near(g.scales.read(queue_), G.scales, ref::tol::kPoseScaleGrad.atol, ref::tol::kPoseScaleGrad.rtol, what + "v_scales");
+    expect_near(g.scales.read(queue_), G.scales, ref::tol::kPoseScaleGrad.atol, ref::tol::kPoseScaleGrad.rtol,
+                what + "v_scales");
     expect_near(g.w.read(queue_), G.w, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_w");
     const double sum_tol = ref::tol::kPoseJointGradAtolPerRootN * std::sqrt(static_cast<double>(n));
     expect_near(g.A, G.A, sum_tol, ref::tol::kPoseJointGradRtol, what + "v_A");

@@ -11,8 +11,8 @@
 #include <random>
 #include <string>
 
-#include "handsplat/ops/agent/agent.hpp"
 #include "handsplat/models/pose_transforms.hpp"
+#include "handsplat/ops/agent/agent.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/finite_diff.hpp"

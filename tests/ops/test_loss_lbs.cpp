@@ -2,15 +2,14 @@
 // builder (nanoflann) against a brute-force nearest-neighbour search on a synthetic template.
 #include <gtest/gtest.h>
 
-#include <cmath>
-
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <random>
 
-#include "handsplat/ref/random_inputs.hpp"
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/ref/loss/losses.hpp"
+#include "handsplat/ref/random_inputs.hpp"
 #include "support/cl_fixture.hpp"
 
 namespace handsplat::test {
@@ -79,7 +78,8 @@ TEST(LbsTargets, MatchBruteForce) {
     std::iota(order.begin(), order.end(), 0);
     const Eigen::Vector3d p(pos[i * 3], pos[i * 3 + 1], pos[i * 3 + 2]);
     std::sort(order.begin(), order.end(), [&](int a, int b) {
-      return (hand.v_template.row(a).transpose() - p).squaredNorm() < (hand.v_template.row(b).transpose() - p).squaredNorm();
+      return (hand.v_template.row(a).transpose() - p).squaredNorm() <
+             (hand.v_template.row(b).transpose() - p).squaredNorm();
     });
     Eigen::Matrix<double, 1, 16> acc = Eigen::Matrix<double, 1, 16>::Zero();
     int used = 0;

@@ -7,9 +7,9 @@
 #include <cmath>
 #include <random>
 
-#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
+#include "handsplat/ref/tolerances.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/finite_diff.hpp"
 #include "support/random_data.hpp"

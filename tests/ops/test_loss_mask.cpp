@@ -6,10 +6,10 @@
 #include <random>
 #include <tuple>
 
-#include "handsplat/ref/random_inputs.hpp"
-#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
 #include "handsplat/ref/loss/losses.hpp"
+#include "handsplat/ref/random_inputs.hpp"
+#include "handsplat/ref/tolerances.hpp"
 #include "support/cl_fixture.hpp"
 
 namespace handsplat::test {
@@ -20,8 +20,8 @@ constexpr double kValueRtol = ref::tol::kMaskValue.rtol;
 constexpr double kValueAtol = ref::tol::kMaskValue.atol;
 constexpr double kGradAtol = ref::tol::kMaskGradAtol;
 
-using ref::uniform;
 using ref::random_mask;
+using ref::uniform;
 std::vector<double> to_d(const std::vector<float>& v) { return {v.begin(), v.end()}; }
 
 class LossMask : public ClTest {
@@ -36,7 +36,8 @@ class LossMask : public ClTest {
     opt.norm = norm;
     ops::MaskLoss loss(ctx_, opt);
     const auto got = loss.forward_backward(queue_, dx, dy, dm, du, C, H, W, dg);
-    const auto want = ref::mask_loss(to_d(x), to_d(y), to_d(m), to_d(u), C, H, W, norm == ops::MaskNorm::kL2, 1.3, 10.0);
+    const auto want =
+        ref::mask_loss(to_d(x), to_d(y), to_d(m), to_d(u), C, H, W, norm == ops::MaskNorm::kL2, 1.3, 10.0);
     EXPECT_NEAR(got.in_mask, want.in_mask, kValueAtol + kValueRtol * want.in_mask);
     EXPECT_NEAR(got.background, want.background, kValueAtol + kValueRtol * want.background);
     EXPECT_NEAR(got.total, want.total, kValueAtol + kValueRtol * want.total);

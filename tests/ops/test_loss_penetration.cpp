@@ -1,10 +1,10 @@
 // The signed-distance grid (host/ops/loss/sdf_grid.cpp), the penetration term
-// (host/ops/loss/penetration_loss.cpp) and the surface contact term (surface_contact_loss.cpp): node values against analytic box SDFs, signs of the cylinder,
-// the bottle's coarse initial mesh and the bundled sample's mesh file (the volume the signs enclose
-// against the mesh's own volume), sample()'s gradient and the loss's dL/dx against central finite
-// differences, exactly zero outside, empty input, non-finite input refused by name; the contact term's
-// value at the brute-force nearest point, its gradient against a finite-difference shift of the whole
-// hand (what Γ does), and exactly zero at contact, inside and beyond its reach.
+// (host/ops/loss/penetration_loss.cpp) and the surface contact term (surface_contact_loss.cpp): node values against
+// analytic box SDFs, signs of the cylinder, the bottle's coarse initial mesh and the bundled sample's mesh file (the
+// volume the signs enclose against the mesh's own volume), sample()'s gradient and the loss's dL/dx against central
+// finite differences, exactly zero outside, empty input, non-finite input refused by name; the contact term's value at
+// the brute-force nearest point, its gradient against a finite-difference shift of the whole hand (what Γ does), and
+// exactly zero at contact, inside and beyond its reach.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -424,7 +424,8 @@ PosedCase hand_beside_blob(int n, unsigned seed) {
 
 double world_distance(const PosedCase& c, const std::vector<float>& pts, size_t i) {
   const Vec3 x(pts[i * 3], pts[i * 3 + 1], pts[i * 3 + 2]);
-  return c.input.scale * c.grid.sample(c.input.rotation.transpose() * (x - c.input.translation) / c.input.scale).distance;
+  return c.input.scale *
+         c.grid.sample(c.input.rotation.transpose() * (x - c.input.translation) / c.input.scale).distance;
 }
 
 TEST(LossSurfaceContact, ValueAndGradientAreTheNearestPointsAlone) {

@@ -7,10 +7,10 @@
 #include <cmath>
 #include <random>
 
-#include "handsplat/ref/random_inputs.hpp"
-#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ref/loss/losses.hpp"
+#include "handsplat/ref/random_inputs.hpp"
+#include "handsplat/ref/tolerances.hpp"
 #include "support/cl_fixture.hpp"
 
 namespace handsplat::test {

@@ -6,9 +6,9 @@
 #include <cmath>
 #include <random>
 
-#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/ref/optim/adam.hpp"
+#include "handsplat/ref/tolerances.hpp"
 #include "support/cl_fixture.hpp"
 #include "support/random_data.hpp"
 

@@ -44,8 +44,9 @@ class RasterBackward : public ClTest, public ::testing::WithParamInterface<ops::
     o.shape = GetParam();
     return o;
   }
-  raster::GaussianGrads device_grads(const raster::Gaussians& g, const raster::Camera& cam, const std::vector<float>& bg,
-                                     const ops::RasterOptions& opt, const Weights& w, bool with_alpha_depth) {
+  raster::GaussianGrads device_grads(const raster::Gaussians& g, const raster::Camera& cam,
+                                     const std::vector<float>& bg, const ops::RasterOptions& opt, const Weights& w,
+                                     bool with_alpha_depth) {
     return device_grads(ctx_, queue_, g, cam, bg, opt, w, with_alpha_depth);
   }
   static raster::GaussianGrads device_grads(ocl::Context& ctx, ocl::Queue& q, const raster::Gaussians& g,
@@ -148,7 +149,8 @@ TEST_P(RasterBackward, GradientsAreBitIdenticalRunToRun) {
   s.height = 56;
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
-  const auto w = random_weights(cam.width, cam.height, 3, 9, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  const auto w =
+      random_weights(cam.width, cam.height, 3, 9, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
   ops::RasterOptions det = options();
   det.deterministic = true;
   const auto a = device_grads(g, cam, {0.f, 0.f, 0.f}, det, w, true);
@@ -179,7 +181,8 @@ TEST_P(RasterBackward, SmallLocalMemoryGetsASmallerBatchAndTheSameGradients) {
   const auto s = small_scene(1);
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
-  const auto w = random_weights(cam.width, cam.height, 3, 5, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  const auto w =
+      random_weights(cam.width, cam.height, 3, 5, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
   ops::RasterOptions det = options();
   det.deterministic = true;
   ocl::ContextOptions small_options;
@@ -207,7 +210,8 @@ TEST_P(RasterBackward, NoShapeFitsTheLocalMemoryNamesKernelNeedAndLimit) {
   s.count = 10;
   const auto cam = scene_camera(s);
   const auto g = random_scene(s, cam);
-  const auto w = random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  const auto w =
+      random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
   // The forward pass fits (with 8 Gaussians a batch for 16 rows, 16 for 256 pixels); one Gaussian's
   // partials for every work-item do not.
   const cl_ulong limit = GetParam() == ops::RasterShape::kPixel ? 2048 : 512;
@@ -232,7 +236,8 @@ TEST_P(RasterBackward, EmptySceneAndCulledGaussiansGetZeroGradients) {
   const auto cam = scene_camera(s);
   auto g = random_scene(s, cam);
   for (size_t i = 0; i < g.size(); ++i) g.means[i * 3 + 2] = -5.f;  // all behind the camera
-  const auto w = random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
+  const auto w =
+      random_weights(cam.width, cam.height, 3, 1, std::vector<char>(static_cast<size_t>(cam.width) * cam.height, 0));
   const auto grads = device_grads(g, cam, {0.f, 0.f, 0.f}, options(), w, true);
   for (float v : grads.means) ASSERT_EQ(v, 0.f);
   for (float v : grads.opacities) ASSERT_EQ(v, 0.f);

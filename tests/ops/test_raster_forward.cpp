@@ -127,7 +127,8 @@ TEST_P(RasterForward, OtherTileWidthsAgreeWithinRounding) {
     for (size_t p = 0; p < got.alpha.size(); ++p) {
       if (skip[p]) continue;
       ASSERT_NEAR(got.alpha[p], want.alpha[p], 1e-6) << "tile width " << tw << " pixel " << p;
-      for (int c = 0; c < 3; ++c) ASSERT_NEAR(got.color[c * got.alpha.size() + p], want.color[c * got.alpha.size() + p], 1e-6);
+      for (int c = 0; c < 3; ++c)
+        ASSERT_NEAR(got.color[c * got.alpha.size() + p], want.color[c * got.alpha.size() + p], 1e-6);
     }
   }
 }
@@ -183,8 +184,8 @@ TEST_P(RasterForward, TileListsAreExactAndCoverEveryContributingPixel) {
       const auto& list = want_lists[(j / 16) * tx + i / 16];
       const std::set<cl_uint> in_tile(list.begin(), list.end());
       for (int k : want.contributors[static_cast<size_t>(j) * cam.width + i]) {
-        ASSERT_TRUE(in_tile.count(static_cast<cl_uint>(k))) << "Gaussian " << k << " contributes to pixel (" << i << ","
-                                                           << j << ") but is not binned to its tile";
+        ASSERT_TRUE(in_tile.count(static_cast<cl_uint>(k)))
+            << "Gaussian " << k << " contributes to pixel (" << i << "," << j << ") but is not binned to its tile";
         ++checked;
       }
     }
@@ -228,15 +229,17 @@ raster::Camera simple_camera(int w, int h) {
 }
 
 TEST_P(RasterForward, SingleGaussianAndOnePixelImage) {
-  compare(one_gaussian(0.01f, -0.02f, 3.f, 0.05f, 0.7f), simple_camera(19, 23), options(), {0.f, 0.f, 0.f}, "one Gaussian");
+  compare(one_gaussian(0.01f, -0.02f, 3.f, 0.05f, 0.7f), simple_camera(19, 23), options(), {0.f, 0.f, 0.f},
+          "one Gaussian");
   compare(one_gaussian(0.f, 0.f, 3.f, 0.5f, 0.7f), simple_camera(1, 1), options(), {0.2f, 0.2f, 0.2f}, "1x1 image");
 }
 
 TEST_P(RasterForward, BehindTheCameraAndOffScreenAreCulled) {
   raster::Gaussians g = one_gaussian(0.f, 0.f, -2.f, 0.3f, 0.9f);  // behind
-  const auto off = one_gaussian(50.f, 0.f, 2.f, 0.01f, 0.9f);        // far right of the frustum
+  const auto off = one_gaussian(50.f, 0.f, 2.f, 0.01f, 0.9f);      // far right of the frustum
   g.resize(2);
-  for (int k = 0; k < 3; ++k) g.means[3 + k] = off.means[k], g.scales[3 + k] = off.scales[k], g.colors[3 + k] = off.colors[k];
+  for (int k = 0; k < 3; ++k)
+    g.means[3 + k] = off.means[k], g.scales[3 + k] = off.scales[k], g.colors[3 + k] = off.colors[k];
   for (int k = 0; k < 4; ++k) g.quats[4 + k] = off.quats[k];
   g.opacities[1] = 0.9f;
   const auto cam = simple_camera(32, 32);

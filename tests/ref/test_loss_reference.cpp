@@ -68,7 +68,9 @@ TEST(LossReference, SsimGradientMatchesFiniteDifferences) {
     const size_t P = static_cast<size_t>(H) * W;
     const auto x = uniform(C * P, 4), y = uniform(C * P, 5), m = binary_mask(P, 6, 0.6);
     const auto r = ssim_loss(x, y, m, C, H, W);
-    test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return ssim_loss(xx, y, m, C, H, W).value; }, x, r.grad, {1e-6, 1e-8, 1e-5}, "ssim grad");
+    test::expect_matches_finite_differences(
+        [&](const std::vector<double>& xx) { return ssim_loss(xx, y, m, C, H, W).value; }, x, r.grad,
+        {1e-6, 1e-8, 1e-5}, "ssim grad");
   }
 }
 
@@ -95,7 +97,9 @@ TEST(LossReference, MaskLossGradientMatchesFiniteDifferences) {
   const auto m = binary_mask(P, 9, 0.4), u = binary_mask(P, 10, 0.7);
   for (bool l2 : {false, true}) {
     const auto r = mask_loss(x, y, m, u, C, H, W, l2, 1.3, 10.0);
-    test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return mask_loss(xx, y, m, u, C, H, W, l2, 1.3, 10.0).total; }, x, r.grad, {1e-7, 1e-8, 1e-6}, l2 ? "mask L2 grad" : "mask L1 grad");
+    test::expect_matches_finite_differences(
+        [&](const std::vector<double>& xx) { return mask_loss(xx, y, m, u, C, H, W, l2, 1.3, 10.0).total; }, x, r.grad,
+        {1e-7, 1e-8, 1e-6}, l2 ? "mask L2 grad" : "mask L1 grad");
   }
 }
 
@@ -128,7 +132,8 @@ TEST(LossReference, MaskLossOverAColourMatchesFiniteDifferences) {
   const auto f = [&](const std::vector<double>& xx) {
     return mask_loss(xx, y, m, u, C, H, W, false, 1.3, 10.0, 1 / area, 1 / bg, b);
   };
-  test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return f(xx).total; }, x, f(x).grad, {1e-7, 1e-8, 1e-6}, "mask-over-colour grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& xx) { return f(xx).total; }, x, f(x).grad,
+                                          {1e-7, 1e-8, 1e-6}, "mask-over-colour grad");
 }
 
 TEST(LossReference, LbsLossGradientMatchesFiniteDifferences) {
@@ -137,7 +142,8 @@ TEST(LossReference, LbsLossGradientMatchesFiniteDifferences) {
   double want = 0;
   for (size_t i = 0; i < w.size(); ++i) want += (w[i] - t[i]) * (w[i] - t[i]);
   EXPECT_NEAR(r.value, want / 48, 1e-15);
-  test::expect_matches_finite_differences([&](const std::vector<double>& ww) { return lbs_loss(ww, t).value; }, w, r.grad, {1e-6, 1e-10, 1e-6}, "lbs grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& ww) { return lbs_loss(ww, t).value; }, w,
+                                          r.grad, {1e-6, 1e-10, 1e-6}, "lbs grad");
 }
 
 TEST(LossReference, ColorLossHandValueAndGradient) {
@@ -149,13 +155,15 @@ TEST(LossReference, ColorLossHandValueAndGradient) {
   EXPECT_NEAR(r.grad[2], (1 + 1.0 / 3) / 3, 1e-15);
   const auto c = uniform(7 * 3, 13);
   const auto g = color_loss(c, 3);
-  test::expect_matches_finite_differences([&](const std::vector<double>& cc) { return color_loss(cc, 3).value; }, c, g.grad, {1e-7, 1e-8, 1e-6}, "color grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& cc) { return color_loss(cc, 3).value; }, c,
+                                          g.grad, {1e-7, 1e-8, 1e-6}, "color grad");
 }
 
 TEST(LossReference, ScaleLossGradientMatchesFiniteDifferences) {
   const auto s = uniform(5 * 3, 14, 0.001, 0.05);
   const auto r = scale_loss(s);
-  test::expect_matches_finite_differences([&](const std::vector<double>& ss) { return scale_loss(ss).value; }, s, r.grad, {1e-7, 1e-10, 1e-6}, "scale grad");
+  test::expect_matches_finite_differences([&](const std::vector<double>& ss) { return scale_loss(ss).value; }, s,
+                                          r.grad, {1e-7, 1e-10, 1e-6}, "scale grad");
 }
 
 TEST(AdamReference, FirstStepIsLearningRateTimesSign) {

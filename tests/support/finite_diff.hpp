@@ -45,8 +45,8 @@ inline void expect_matches_finite_differences(const ScalarFn& f, const std::vect
   for (size_t i = 0; i < x.size() && reported < 5; ++i) {
     const double tol = bound.atol + bound.rtol * std::abs(fd[i]);
     if (!std::isfinite(got[i]) || !(std::abs(got[i] - fd[i]) <= tol)) {
-      ADD_FAILURE() << what << "[" << i << "]: analytic " << got[i] << ", finite difference " << fd[i]
-                    << ", bound " << tol;
+      ADD_FAILURE() << what << "[" << i << "]: analytic " << got[i] << ", finite difference " << fd[i] << ", bound "
+                    << tol;
       ++reported;
     }
   }

@@ -19,11 +19,11 @@ inline bool ci() {
 }  // namespace handsplat::test
 
 // HANDSPLAT_SKIP_MISSING_TOOL("no /usr/bin/python3"): a statement inside a TEST body that ends it.
-#define HANDSPLAT_SKIP_MISSING_TOOL(why)                                                   \
-  do {                                                                                     \
-    if (::handsplat::test::ci()) {                                                         \
+#define HANDSPLAT_SKIP_MISSING_TOOL(why)                                                     \
+  do {                                                                                       \
+    if (::handsplat::test::ci()) {                                                           \
       GTEST_FAIL() << why << " (CI=true: a missing tool fails, tools/setup.sh installs it)"; \
-    } else {                                                                               \
-      GTEST_SKIP() << why;                                                                 \
-    }                                                                                      \
+    } else {                                                                                 \
+      GTEST_SKIP() << why;                                                                   \
+    }                                                                                        \
   } while (0)

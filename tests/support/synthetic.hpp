@@ -21,14 +21,14 @@ inline const models::HandModel& procedural_hand(io::Agent side) {
 
 inline void write_synthetic_sequence(const std::filesystem::path& dir, const models::synth::SynthOptions& options) {
   io::write_sequence(dir, models::synth::generate_synthetic(options, procedural_hand(io::Agent::kRight),
-                                                           procedural_hand(io::Agent::kLeft))
+                                                            procedural_hand(io::Agent::kLeft))
                               .sequence);
 }
 
 // A small box sequence with exact initial parameters (seed 5, 128²): the trainer's tests check that
 // training keeps, or brings back, what is already right.
-inline models::synth::SynthOptions exact_box_options(int frames,
-                                                     models::synth::ShadingModel shading = models::synth::ShadingModel::kLambert) {
+inline models::synth::SynthOptions exact_box_options(
+    int frames, models::synth::ShadingModel shading = models::synth::ShadingModel::kLambert) {
   models::synth::SynthOptions so;
   so.frames = frames;
   so.width = so.height = 128;

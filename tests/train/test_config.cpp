@@ -13,7 +13,9 @@ using train::config_from_json;
 using train::profile_config;
 
 // The message config_from_json(j) throws.
-std::string config_error(const nlohmann::json& j) { return error_of([&] { config_from_json(j, "cfg.json"); }); }
+std::string config_error(const nlohmann::json& j) {
+  return error_of([&] { config_from_json(j, "cfg.json"); });
+}
 
 TEST(TrainConfig, PaperProfileHasThePapersValues) {
   const auto c = profile_config("paper");
@@ -97,7 +99,8 @@ TEST(TrainConfig, RoundTripsEveryProfile) {
 }
 
 TEST(TrainConfig, FileOverridesItsBaseProfile) {
-  const auto c = config_from_json({{"profile", "fast"}, {"single", {{"iterations", 7}, {"weights", {{"ssim", 0.5}}}}}}, "f");
+  const auto c =
+      config_from_json({{"profile", "fast"}, {"single", {{"iterations", 7}, {"weights", {{"ssim", 0.5}}}}}}, "f");
   EXPECT_EQ(c.profile, "fast");
   EXPECT_EQ(c.single.iterations, 7);
   EXPECT_DOUBLE_EQ(c.single.weights.ssim, 0.5);
@@ -105,7 +108,8 @@ TEST(TrainConfig, FileOverridesItsBaseProfile) {
 }
 
 TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
-  EXPECT_NE(config_error({{"single", {{"iterationz", 3}}}}).find("cfg.json: unknown field 'single.iterationz'"), std::string::npos);
+  EXPECT_NE(config_error({{"single", {{"iterationz", 3}}}}).find("cfg.json: unknown field 'single.iterationz'"),
+            std::string::npos);
   EXPECT_NE(config_error({{"single", {{"iterations", "many"}}}}).find("'single.iterations'"), std::string::npos);
   EXPECT_NE(config_error({{"single", {{"iterations", "many"}}}}).find("expected an integer"), std::string::npos);
   EXPECT_NE(config_error({{"agents", {{"hand_gaussians", 0}}}}).find("'agents.hand_gaussians' is 0, expected > 0"),
@@ -113,16 +117,20 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
   EXPECT_NE(config_error({{"joint", {{"contact", "glue"}}}}).find("'joint.contact'"), std::string::npos);
   EXPECT_NE(config_error({{"joint", {{"contact_reach", 0.0}}}}).find("'joint.contact_reach' is 0, expected > 0"),
             std::string::npos);
-  EXPECT_NE(config_error({{"single", {{"lr_frame_shared", -1e-3}}}}).find("'single.lr_frame_shared' is -0.001, expected >= 0"),
+  EXPECT_NE(config_error({{"single", {{"lr_frame_shared", -1e-3}}}})
+                .find("'single.lr_frame_shared' is -0.001, expected >= 0"),
             std::string::npos);
   EXPECT_NE(config_error({{"single", {{"lr_frame_shared_final", "x"}}}}).find("'single.lr_frame_shared_final'"),
             std::string::npos);
-  EXPECT_NE(config_error({{"single", {{"frame_shared_from", -5}}}}).find("'single.frame_shared_from' is -5, expected >= 0"),
-            std::string::npos);
+  EXPECT_NE(
+      config_error({{"single", {{"frame_shared_from", -5}}}}).find("'single.frame_shared_from' is -5, expected >= 0"),
+      std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
   EXPECT_NE(config_error({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
-  EXPECT_NE(config_error({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"), std::string::npos);
-  EXPECT_NE(config_error({{"agents", {{"appearance", {64, 0}}}}}).find("'agents.appearance' has width 0"), std::string::npos);
+  EXPECT_NE(config_error({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"),
+            std::string::npos);
+  EXPECT_NE(config_error({{"agents", {{"appearance", {64, 0}}}}}).find("'agents.appearance' has width 0"),
+            std::string::npos);
   EXPECT_NE(config_error(nlohmann::json::array()).find("expected a JSON object"), std::string::npos);
   // Stage 2 has no L_render: its weights block has no colour term.
   EXPECT_NE(config_error({{"joint", {{"weights", {{"color", 1.0}}}}}}).find("unknown field 'joint.weights.color'"),

@@ -1,6 +1,5 @@
 // Tests for the training-curve log (host/train/curves.cpp): concurrent logging, the CSV's exact round trip and
 // its strict reader (errors name file and line), and the PNG plot (size, not blank, coloured curves, "no data").
-#include <optional>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,6 +12,7 @@
 #include <map>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>

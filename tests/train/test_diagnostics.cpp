@@ -2,9 +2,8 @@
 // side at the frame's size, the masks panel blends and outlines each agent's colour, the difference
 // panel is min(1, 3|render − frame|) inside the union of the masks and black outside, labels touch only
 // the panels' top band, frames are sampled evenly, and a DiagnosticWriter writes the files it promises.
-#include <gtest/gtest.h>
-
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>

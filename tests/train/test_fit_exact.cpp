@@ -3,9 +3,8 @@
 // parameters off the truth. Short: 8 frames at 128², the fast profile's loss and schedule choices
 // with fewer iterations and Gaussians. Checks the hands' root-relative joint error and CD_h against
 // the initial estimate's, and that the fit raised the PSNR inside every agent's mask.
-#include <gtest/gtest.h>
-
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/reconstruct.hpp"

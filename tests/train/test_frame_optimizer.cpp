@@ -1,7 +1,7 @@
 // The per-frame parameters' host Adam (include/handsplat/train/frame_optimizer.hpp): the dense step
-// equals the reference's (ref::adam_step) bit for bit; the lazy row step against the dense reference: identical when every row has a gradient every step; rows
-// without one keep their values and state; a row's first step is lr per coordinate (Adam's
-// bias-corrected m̂/√v̂ = sign g), however long it waited; bad shapes are refused. The shared
+// equals the reference's (ref::adam_step) bit for bit; the lazy row step against the dense reference: identical when
+// every row has a gradient every step; rows without one keep their values and state; a row's first step is lr per
+// coordinate (Adam's bias-corrected m̂/√v̂ = sign g), however long it waited; bad shapes are refused. The shared
 // correction moves every row by one Adam step on the summed gradient, whichever row had it.
 #include <gtest/gtest.h>
 
@@ -119,7 +119,8 @@ TEST(SharedOffsetAdam, EveryRowMovesByOneAdamStepOfTheSummedGradient) {
   for (int it = 0; it < 12; ++it) {
     std::vector<double> g(n, 0.0);
     const int row = it % kRows;  // one sampled frame per iteration, as stage 1 does
-    for (int c = 0; c < kWidth; ++c) g[static_cast<size_t>(row) * kWidth + c] = std::normal_distribution<double>(0.2, 1.0)(rng);
+    for (int c = 0; c < kWidth; ++c)
+      g[static_cast<size_t>(row) * kWidth + c] = std::normal_distribution<double>(0.2, 1.0)(rng);
     if (it == 5)  // two rows at once (a multi-frame step) sum
       for (int c = 0; c < kWidth; ++c) g[static_cast<size_t>((row + 1) % kRows) * kWidth + c] = 0.5;
     std::vector<double> summed(kWidth, 0.0);

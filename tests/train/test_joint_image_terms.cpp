@@ -1,10 +1,9 @@
 // The joint stage's image terms end to end (host/train/joint_stage.cpp through train/image_terms.hpp):
 // a short flat-shaded synthetic sequence whose initial estimate is exact but for the right hand, shifted
 // sideways in every frame (across the viewing ray, so the image sees it). Stage 1 learns appearance
-// with the parameters and the Gaussians' centres held; the joint stage, with no contact term, then moves Γ by the image terms
-// alone. Both ways of ImageComparison (the released one: random background, per-area terms, alpha
-// silhouette; the paper's wording: black, means over the image) must bring the hand most of the way
-// back across the viewing ray.
+// with the parameters and the Gaussians' centres held; the joint stage, with no contact term, then moves Γ by the image
+// terms alone. Both ways of ImageComparison (the released one: random background, per-area terms, alpha silhouette; the
+// paper's wording: black, means over the image) must bring the hand most of the way back across the viewing ray.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -50,7 +49,7 @@ TEST(JointImageTerms, ReleasedTermsPullAShiftedHandBack) {
   c.single.lr_means_init = 1e-12;
   c.single.lr_means_final = 1e-12;
   c.joint.iterations = 60;
-  c.joint.batch_frames = -1;  // every frame each step: a deterministic descent
+  c.joint.batch_frames = -1;     // every frame each step: a deterministic descent
   c.joint.contact_weight = 0.0;  // the image terms alone
   c.joint.lr_transl = 1e-3;
   c.joint.lr_transl_final = 1e-4;
@@ -68,13 +67,15 @@ TEST(JointImageTerms, ReleasedTermsPullAShiftedHandBack) {
     o.write_outputs = false;
     o.evaluate = false;
     train::reconstruct(o);
-    return lateral_error(io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin").doubles("right/track"), truth);
+    return lateral_error(io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin").doubles("right/track"),
+                         truth);
   };
   const double released = joint_error("random", "mask", 1.0);
   const double paper = joint_error("black", "image", 0.0);
-  std::printf("right hand's lateral Γ error: initial %.2f mm, joint stage with the released terms %.2f mm, with the paper's "
-              "wording %.2f mm\n",
-              kShift * 1e3, released * 1e3, paper * 1e3);
+  std::printf(
+      "right hand's lateral Γ error: initial %.2f mm, joint stage with the released terms %.2f mm, with the paper's "
+      "wording %.2f mm\n",
+      kShift * 1e3, released * 1e3, paper * 1e3);
   // Measured 2026-12-17 (PoCL): 12 -> 3.2 mm (released), 3.8 mm (paper). The bound leaves room for
   // other devices' rounding in a 60-step descent; the two are too close to order reliably.
   EXPECT_LT(released, 0.4 * kShift);

@@ -2,9 +2,8 @@
 // Gaussians per agent, deterministic gradient sums): parallel jobs give the same bits as sequential
 // ones, an interrupted and resumed run the same bits as an uninterrupted one, stage 1 raises the PSNR
 // inside the masks, and bad input or a mismatched resume fails before training with a named field.
-#include <gtest/gtest.h>
-
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 
 #include <atomic>
 #include <fstream>
@@ -120,7 +119,8 @@ TEST_F(Reconstruct, WritesSummaryPredictionAndCurves) {
   for (const char* stage : {"initial", "single", "joint"}) {
     for (const char* agent : {"right", "left", "object"}) {
       ASSERT_TRUE(s["psnr_agent_db"][stage][agent].is_number()) << stage << " " << agent;
-      EXPECT_GT(s["psnr_agent_db"][stage][agent].get<double>(), s["psnr_agent_db"]["initial"][agent].get<double>() - 0.01)
+      EXPECT_GT(s["psnr_agent_db"][stage][agent].get<double>(),
+                s["psnr_agent_db"]["initial"][agent].get<double>() - 0.01)
           << stage << " " << agent;
     }
     EXPECT_TRUE(fs::exists(ref / "diagnostics" / (std::string(stage) + ".png"))) << stage;
@@ -224,7 +224,8 @@ TEST_F(Reconstruct, JointStageCanMoveTheGlobalOrientationToo) {
   c.joint.learn_global_orient = true;  // the released code's option: Φ through the full decoder backward
   train::reconstruct(options(dir_->path() / "orient", c));
   for (const char* hand : {"right", "left"}) {
-    const auto single = io::read_tensor_archive(dir_->path() / "orient" / "checkpoints" / fmt::format("single_{}.bin", hand));
+    const auto single =
+        io::read_tensor_archive(dir_->path() / "orient" / "checkpoints" / fmt::format("single_{}.bin", hand));
     const auto joint = io::read_tensor_archive(dir_->path() / "orient" / "checkpoints" / "joint.bin");
     const auto& a = single.doubles(std::string(hand) + "/track");
     const auto& b = joint.doubles(std::string(hand) + "/track");
@@ -233,8 +234,10 @@ TEST_F(Reconstruct, JointStageCanMoveTheGlobalOrientationToo) {
     for (size_t i = 0; i < a.size(); ++i) {
       const int col = static_cast<int>(i % models::kNumParams);
       const double d = std::abs(a[i] - b[i]);
-      if (col < 3) moved_phi += d;
-      else if (col < models::kGammaOffset) moved_other += d;
+      if (col < 3)
+        moved_phi += d;
+      else if (col < models::kGammaOffset)
+        moved_other += d;
     }
     EXPECT_GT(moved_phi, 0.0) << hand;
     EXPECT_EQ(moved_other, 0.0) << hand << ": θ and β stay as stage 1 left them";

@@ -25,7 +25,8 @@ std::vector<double> random_track(int frames, unsigned seed) {
   std::normal_distribution<double> n(0.0, 0.2);
   std::vector<double> v(static_cast<size_t>(frames) * kP);
   for (int t = 0; t < frames; ++t)
-    for (int i = 0; i < kP; ++i) v[t * kP + i] = i >= models::kGammaOffset ? 0.3 * n(rng) + (i == kP - 1 ? 0.5 : 0) : n(rng);
+    for (int i = 0; i < kP; ++i)
+      v[t * kP + i] = i >= models::kGammaOffset ? 0.3 * n(rng) + (i == kP - 1 ? 0.5 : 0) : n(rng);
   return v;
 }
 
@@ -54,7 +55,7 @@ TEST(TemporalTerms, NeighbourIsThePreviousFrameExceptForTheFirst) {
 TEST(TemporalTerms, HandValuesOfTheRotationAndPoseTerms) {
   const int T = 2;
   std::vector<double> track(T * kP, 0.0), grad(T * kP, 0.0);
-  track[kP + 0] = 0.3;                        // frame 1 Φ_x
+  track[kP + 0] = 0.3;                          // frame 1 Φ_x
   track[kP + models::kThetaOffset + 4] = -0.6;  // frame 1 θ of joint 2, y
   models::HandJacobians jac;
   const auto j = joints_of(track, 1, &jac);
@@ -112,7 +113,8 @@ TEST(TemporalTerms, RefusesMismatchedSizes) {
   const auto j = joints_of(track, 0, &jac);
   EXPECT_THROW(train::temporal_terms(track, 2, 0, j, jac, {}, {0, 1, 0}, grad), std::invalid_argument);
   grad.resize(2 * kP);
-  EXPECT_THROW(train::temporal_terms(track, 2, 0, j, jac, {}, {1, 0, 0}, grad), std::invalid_argument);  // no initial joints
+  EXPECT_THROW(train::temporal_terms(track, 2, 0, j, jac, {}, {1, 0, 0}, grad),
+               std::invalid_argument);  // no initial joints
 }
 
 }  // namespace

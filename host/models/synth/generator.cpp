@@ -66,7 +66,8 @@ io::Points3 skin_colours(const HandModel& model, const Eigen::Vector3d& tone) {
 Eigen::Vector3d object_texture(const Eigen::Vector3d& p, const Eigen::Vector3d& albedo) {
   const double cell = 0.025;
   const int parity = (static_cast<int>(std::floor(p.x() / cell)) + static_cast<int>(std::floor(p.y() / cell)) +
-                      static_cast<int>(std::floor(p.z() / cell))) & 1;
+                      static_cast<int>(std::floor(p.z() / cell))) &
+                     1;
   Eigen::Vector3d c = albedo * (parity ? 1.0 : 0.72);
   if (std::abs(p.y() - 0.01) < 0.008) c = Eigen::Vector3d(0.92, 0.90, 0.85);  // a light label band
   return c;
@@ -76,9 +77,10 @@ Eigen::Vector3d object_texture(const Eigen::Vector3d& p, const Eigen::Vector3d& 
 
 SynthOutput generate_synthetic(const SynthOptions& opt, const HandModel& right, const HandModel& left) {
   if (opt.frames < 1 || opt.width < 16 || opt.height < 16 || opt.supersample < 1 || !(opt.focal > 0))
-    throw std::runtime_error(fmt::format("synth: {} frames of {}x{} (supersample {}, focal {}): expected >= 1 frame "
-                                         "of at least 16x16",
-                                         opt.frames, opt.width, opt.height, opt.supersample, opt.focal));
+    throw std::runtime_error(
+        fmt::format("synth: {} frames of {}x{} (supersample {}, focal {}): expected >= 1 frame "
+                    "of at least 16x16",
+                    opt.frames, opt.width, opt.height, opt.supersample, opt.focal));
   if (!right.is_right() || left.is_right())
     throw std::runtime_error("synth: expected a right-hand and a left-hand model");
   if (!(opt.noise >= 0)) throw std::runtime_error(fmt::format("synth: noise level {} must be >= 0", opt.noise));
@@ -98,8 +100,8 @@ SynthOutput generate_synthetic(const SynthOptions& opt, const HandModel& right, 
 
   SynthOutput out;
   io::Sequence& seq = out.sequence;
-  seq.name = fmt::format("synth_{}_seed{}", opt.object_mesh.empty() ? opt.object : opt.object_mesh.stem().string(),
-                         opt.seed);
+  seq.name =
+      fmt::format("synth_{}_seed{}", opt.object_mesh.empty() ? opt.object : opt.object_mesh.stem().string(), opt.seed);
   // Only a non-default shading is recorded, so lambert sequences stay byte-identical to earlier ones.
   if (opt.shading != ShadingModel::kLambert) {
     seq.name += std::string("_") + shading_name(opt.shading);
@@ -107,8 +109,8 @@ SynthOutput generate_synthetic(const SynthOptions& opt, const HandModel& right, 
   }
   const std::string model_name = right.data().name;
   seq.hand_model = model_name.substr(0, model_name.find('_'));
-  seq.intrinsics = {opt.focal * opt.width, opt.focal * opt.width, opt.width / 2.0, opt.height / 2.0, opt.width,
-                    opt.height};
+  seq.intrinsics = {
+      opt.focal * opt.width, opt.focal * opt.width, opt.width / 2.0, opt.height / 2.0, opt.width, opt.height};
   seq.agents = {io::Agent::kRight, io::Agent::kLeft, io::Agent::kObject};
 
   io::SequenceState gt;
@@ -210,8 +212,8 @@ fs::path find_models_dir(const fs::path& explicit_dir, const fs::path& exe_dir, 
   };
   if (!explicit_dir.empty()) {
     if (!ok(explicit_dir))
-      throw std::runtime_error(fmt::format("{}: expected a folder holding procedural_right/ and procedural_left/",
-                                           explicit_dir.string()));
+      throw std::runtime_error(
+          fmt::format("{}: expected a folder holding procedural_right/ and procedural_left/", explicit_dir.string()));
     return explicit_dir;
   }
   std::vector<fs::path> tried;
@@ -228,7 +230,8 @@ fs::path find_models_dir(const fs::path& explicit_dir, const fs::path& exe_dir, 
   for (const auto& d : tried) list += "\n  " + d.string();
   throw std::runtime_error(
       "cannot find the hand models (procedural_right/, procedural_left/); pass --models DIR or set "
-      "HANDSPLAT_MODELS_DIR. Tried:" + list);
+      "HANDSPLAT_MODELS_DIR. Tried:" +
+      list);
 }
 
 }  // namespace handsplat::models::synth

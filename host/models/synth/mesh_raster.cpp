@@ -84,17 +84,20 @@ MeshImage render_meshes(const raster::Camera& camera, const std::vector<RasterMe
   std::vector<io::Points3> cam_vertices(meshes.size());
   for (size_t m = 0; m < meshes.size(); ++m) {
     const RasterMesh& mesh = meshes[m];
-    if (mesh.id <= 0) throw std::runtime_error(fmt::format("render_meshes: mesh {} has id {}, expected > 0", m, mesh.id));
+    if (mesh.id <= 0)
+      throw std::runtime_error(fmt::format("render_meshes: mesh {} has id {}, expected > 0", m, mesh.id));
     const auto nv = mesh.vertices.rows();
-    if ((mesh.colors.rows() != 0 && mesh.colors.rows() != nv) || (mesh.tex_coords.rows() != 0 && mesh.tex_coords.rows() != nv))
-      throw std::runtime_error(fmt::format("render_meshes: mesh {} has {} vertices but {} colours and {} texture "
-                                           "coordinates, expected one per vertex (or none)",
-                                           m, nv, mesh.colors.rows(), mesh.tex_coords.rows()));
+    if ((mesh.colors.rows() != 0 && mesh.colors.rows() != nv) ||
+        (mesh.tex_coords.rows() != 0 && mesh.tex_coords.rows() != nv))
+      throw std::runtime_error(
+          fmt::format("render_meshes: mesh {} has {} vertices but {} colours and {} texture "
+                      "coordinates, expected one per vertex (or none)",
+                      m, nv, mesh.colors.rows(), mesh.tex_coords.rows()));
     for (Eigen::Index f = 0; f < mesh.faces.rows(); ++f)
       for (int k = 0; k < 3; ++k)
         if (mesh.faces(f, k) < 0 || mesh.faces(f, k) >= nv)
-          throw std::runtime_error(fmt::format("render_meshes: mesh {} face {} references vertex {} of {}", m, f,
-                                               mesh.faces(f, k), nv));
+          throw std::runtime_error(
+              fmt::format("render_meshes: mesh {} face {} references vertex {} of {}", m, f, mesh.faces(f, k), nv));
     io::Points3& X = cam_vertices[m];
     X = mesh.vertices * R.transpose();
     X.rowwise() += t.transpose();
@@ -173,7 +176,8 @@ MeshImage render_meshes(const raster::Camera& camera, const std::vector<RasterMe
       int vid[3];
       for (int k = 0; k < 3; ++k) {
         vid[k] = mesh.faces(fr.face, k);
-        albedo += fr.b[k] * (mesh.colors.rows() ? Eigen::Vector3d(mesh.colors.row(vid[k])) : Eigen::Vector3d::Constant(0.7));
+        albedo +=
+            fr.b[k] * (mesh.colors.rows() ? Eigen::Vector3d(mesh.colors.row(vid[k])) : Eigen::Vector3d::Constant(0.7));
         n += fr.b[k] * Eigen::Vector3d(N.row(vid[k]));
         pos += fr.b[k] * Eigen::Vector3d(X.row(vid[k]));
         if (mesh.tex_coords.rows()) tex += fr.b[k] * Eigen::Vector3d(mesh.tex_coords.row(vid[k]));
@@ -190,7 +194,8 @@ MeshImage render_meshes(const raster::Camera& camera, const std::vector<RasterMe
       img.depth[pix] = static_cast<float>(zbuf[pix]);
       img.id[pix] = mesh.id;
     }
-    for (int c = 0; c < 3; ++c) img.rgb[pix * 3 + static_cast<size_t>(c)] = static_cast<float>(std::clamp(colour[c], 0.0, 1.0));
+    for (int c = 0; c < 3; ++c)
+      img.rgb[pix * 3 + static_cast<size_t>(c)] = static_cast<float>(std::clamp(colour[c], 0.0, 1.0));
   }
   return img;
 }

@@ -64,7 +64,8 @@ SurfaceDistance::SurfaceDistance(const io::TriMesh& mesh, double spacing) : mesh
   dims_ = (((hi - lo).array() + 2 * cell_) / cell_).ceil().cast<int>().cwiseMax(1);
   cells_.resize(static_cast<size_t>(dims_.prod()));
   for (size_t i = 0; i < points_.size(); ++i) {
-    const Eigen::Vector3i c = ((points_[i] - origin_) / cell_).array().floor().cast<int>().cwiseMax(0).cwiseMin(dims_.array() - 1);
+    const Eigen::Vector3i c =
+        ((points_[i] - origin_) / cell_).array().floor().cast<int>().cwiseMax(0).cwiseMin(dims_.array() - 1);
     cells_[static_cast<size_t>((c.z() * dims_.y() + c.y()) * dims_.x() + c.x())].push_back(static_cast<int>(i));
   }
 }
@@ -147,9 +148,9 @@ constexpr std::array<FingerDef, 5> kFingers = {{
 
 // The geometry of a hand at rest (full pose zero) that placing and curling need.
 struct HandFrameGeometry {
-  Eigen::Vector3d wrist;         // J_0
-  Eigen::Vector3d palm_point;    // on the palm surface, below the palm centre
-  Eigen::Matrix3d frame;         // columns: finger direction, palm normal (out of the palm), side
+  Eigen::Vector3d wrist;       // J_0
+  Eigen::Vector3d palm_point;  // on the palm surface, below the palm centre
+  Eigen::Matrix3d frame;       // columns: finger direction, palm normal (out of the palm), side
   std::array<Eigen::Vector3d, 5> curl_axes;
   std::array<std::vector<int>, 5> finger_vertices;
   std::vector<int> palm_vertices;
@@ -371,11 +372,12 @@ std::vector<MotionFrame> script_motion(const io::TriMesh& object, const HandMode
   const Eigen::Matrix3d R0t = rot(object_pose(0).rotation).transpose();
   const HandFrameGeometry geo_r = hand_geometry(right, beta_r);
   const HandFrameGeometry geo_l = hand_geometry(left, beta_l);
-  const Grasp grasp_r = make_grasp(right, beta_r, geo_r, sdf, centre, R0t * Eigen::Vector3d(1.0, 0.05 + 0.1 * uni(rng), 0.15),
-                                   R0t * Eigen::Vector3d(0.0, 0.25, -1.0));
-  const Grasp grasp_l = make_grasp(left, beta_l, geo_l, sdf, centre,
-                                   R0t * Eigen::Vector3d(-0.55, -0.45 + 0.1 * uni(rng), -0.7),
-                                   R0t * Eigen::Vector3d(0.35, 1.0, 0.2));
+  const Grasp grasp_r =
+      make_grasp(right, beta_r, geo_r, sdf, centre, R0t * Eigen::Vector3d(1.0, 0.05 + 0.1 * uni(rng), 0.15),
+                 R0t * Eigen::Vector3d(0.0, 0.25, -1.0));
+  const Grasp grasp_l =
+      make_grasp(left, beta_l, geo_l, sdf, centre, R0t * Eigen::Vector3d(-0.55, -0.45 + 0.1 * uni(rng), -0.7),
+                 R0t * Eigen::Vector3d(0.35, 1.0, 0.2));
 
   struct Timeline {
     double approach, hold, release, gone;  // phase starts in s; release >= 1 means held to the end

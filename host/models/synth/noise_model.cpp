@@ -59,8 +59,8 @@ io::SequenceState corrupt_estimate(const io::SequenceState& truth, const io::Tri
     const Eigen::Vector3d c_mesh = truth.object->mesh.vertices.colwise().mean().transpose();
     for (int t = 0; t < truth.object->num_frames(); ++t) {
       const auto ts = static_cast<size_t>(t);
-      const Eigen::Vector3d c = rodrigues(truth.object->rotation[ts]) * (truth.object->scale * c_mesh) +
-                                truth.object->translation[ts];
+      const Eigen::Vector3d c =
+          rodrigues(truth.object->rotation[ts]) * (truth.object->scale * c_mesh) + truth.object->translation[ts];
       obj_centre.push_back(c);
       const double z = std::max(c.z(), 0.05);
       const double dz_t = dz + drift(0.4 * o.object_depth * L, ph, 0.7, t, truth.object->num_frames());

@@ -172,7 +172,8 @@ void Agent::back_mlp(ocl::Queue& q, std::vector<Dense>& layers, std::vector<Agen
   }
 }
 
-void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g, const ocl::DeviceBuffer<float>* v_lbs) {
+void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g,
+                     const ocl::DeviceBuffer<float>* v_lbs) {
   if (Ad_.empty()) throw std::logic_error("Agent::backward before forward");
   const ocl::DeviceBuffer<float>& w = def_layers_.empty() ? weights0_ : lbs_;
   PoseGradBuffers pg;
@@ -184,7 +185,8 @@ void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g,
   if (!def_layers_.empty()) {
     if (v_lbs) {
       if (v_lbs->size() != n_ * K_)
-        throw std::invalid_argument(fmt::format("Agent::backward: v_lbs has {} floats, expected n*K = {}", v_lbs->size(), n_ * K_));
+        throw std::invalid_argument(
+            fmt::format("Agent::backward: v_lbs has {} floats, expected n*K = {}", v_lbs->size(), n_ * K_));
       axpy(q, n_ * K_, *v_lbs, pg.w);
     }
     heads_.softmax_backward(q, def_y_.back(), prior_, n_, K_, config_.lbs_temperature, pg.w, v_raw_);

@@ -48,7 +48,8 @@ ContactResult box_variant(const ContactInput& in, double w) {
   for (size_t t = 0; t < T; ++t) {
     const auto& pts = in.object_points[t];
     if (pts.empty() || pts.size() % 3 != 0)
-      throw std::invalid_argument(fmt::format("contact_loss: object_points[{}] has {} floats, expected n*3 with n >= 1", t, pts.size()));
+      throw std::invalid_argument(
+          fmt::format("contact_loss: object_points[{}] has {} floats, expected n*3 with n >= 1", t, pts.size()));
     const size_t n = pts.size() / 3;
     int lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     for (size_t i = 1; i < n; ++i)

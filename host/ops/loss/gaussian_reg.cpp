@@ -22,14 +22,16 @@ GaussianReg::GaussianReg(ocl::Context& ctx) : ctx_(ctx), sum_(ctx) {
   axpy_ = ocl::Kernel(ctx.program("util/axpy.cl"), "axpy");
 }
 
-double GaussianReg::color_loss(ocl::Queue& q, const ocl::DeviceBuffer<float>& colors, size_t n, int channels, float weight,
-                               ocl::DeviceBuffer<float>& grad) {
+double GaussianReg::color_loss(ocl::Queue& q, const ocl::DeviceBuffer<float>& colors, size_t n, int channels,
+                               float weight, ocl::DeviceBuffer<float>& grad) {
   if (channels < 1 || channels > kMaxChannels)
-    throw std::invalid_argument(fmt::format("GaussianReg::color_loss: {} channels, expected 1..{}", channels, kMaxChannels));
+    throw std::invalid_argument(
+        fmt::format("GaussianReg::color_loss: {} channels, expected 1..{}", channels, kMaxChannels));
   const size_t C = static_cast<size_t>(channels);
   if (colors.size() != n * C || grad.size() != n * C)
-    throw std::invalid_argument(fmt::format("GaussianReg::color_loss: colors has {} and grad {} floats, expected n*C = {}",
-                                            colors.size(), grad.size(), n * C));
+    throw std::invalid_argument(
+        fmt::format("GaussianReg::color_loss: colors has {} and grad {} floats, expected n*C = {}", colors.size(),
+                    grad.size(), n * C));
   if (n == 0) return 0.0;
   const size_t chunks = (n + kChunk - 1) / kChunk;
   partials_.resize(ctx_, chunks * C * 2);
@@ -40,7 +42,8 @@ double GaussianReg::color_loss(ocl::Queue& q, const ocl::DeviceBuffer<float>& co
                      partials_.get());
   q.launch(channel_sums_, global, local);
   std::vector<float> part(chunks * C * 2);
-  ocl::guarded([&] { q.get().enqueueReadBuffer(partials_.get(), CL_TRUE, 0, chunks * C * sizeof(float), part.data()); });
+  ocl::guarded(
+      [&] { q.get().enqueueReadBuffer(partials_.get(), CL_TRUE, 0, chunks * C * sizeof(float), part.data()); });
   std::vector<float> mean(C, 0.f);
   for (size_t k = 0; k < C; ++k) {
     double s = 0.0;
@@ -48,10 +51,11 @@ double GaussianReg::color_loss(ocl::Queue& q, const ocl::DeviceBuffer<float>& co
     mean[k] = static_cast<float>(s / static_cast<double>(n));
   }
   mean_.write(q, mean);
-  abs_sums_.args(static_cast<cl_uint>(n), static_cast<cl_uint>(C), static_cast<cl_uint>(kChunk), colors.get(), mean_.get(),
-                 partials_.get());
+  abs_sums_.args(static_cast<cl_uint>(n), static_cast<cl_uint>(C), static_cast<cl_uint>(kChunk), colors.get(),
+                 mean_.get(), partials_.get());
   q.launch(abs_sums_, global, local);
-  ocl::guarded([&] { q.get().enqueueReadBuffer(partials_.get(), CL_TRUE, 0, chunks * C * 2 * sizeof(float), part.data()); });
+  ocl::guarded(
+      [&] { q.get().enqueueReadBuffer(partials_.get(), CL_TRUE, 0, chunks * C * 2 * sizeof(float), part.data()); });
   double abs_total = 0.0;
   std::vector<float> mean_sign(C);
   for (size_t k = 0; k < C; ++k) {
@@ -73,8 +77,9 @@ double GaussianReg::color_loss(ocl::Queue& q, const ocl::DeviceBuffer<float>& co
 double GaussianReg::scale_loss(ocl::Queue& q, const ocl::DeviceBuffer<float>& scales, size_t n, float weight,
                                ocl::DeviceBuffer<float>& grad) {
   if (scales.size() != n * 3 || grad.size() != n * 3)
-    throw std::invalid_argument(fmt::format("GaussianReg::scale_loss: scales has {} and grad {} floats, expected n*3 = {}",
-                                            scales.size(), grad.size(), n * 3));
+    throw std::invalid_argument(
+        fmt::format("GaussianReg::scale_loss: scales has {} and grad {} floats, expected n*3 = {}", scales.size(),
+                    grad.size(), n * 3));
   if (n == 0) return 0.0;
   const double inv = 1.0 / static_cast<double>(n * 3);
   const double value = sum_.sum_squares(q, scales, 0, n * 3) * inv;

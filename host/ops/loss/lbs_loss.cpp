@@ -19,11 +19,16 @@ constexpr int kJoints = 16;
 struct TemplateCloud {
   const models::RowMatrix<3>& v;
   size_t kdtree_get_point_count() const { return static_cast<size_t>(v.rows()); }
-  double kdtree_get_pt(size_t i, size_t d) const { return v(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d)); }
+  double kdtree_get_pt(size_t i, size_t d) const {
+    return v(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d));
+  }
   template <class B>
-  bool kdtree_get_bbox(B&) const { return false; }
+  bool kdtree_get_bbox(B&) const {
+    return false;
+  }
 };
-using TemplateTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, TemplateCloud>, TemplateCloud, 3, unsigned>;
+using TemplateTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, TemplateCloud>,
+                                                         TemplateCloud, 3, unsigned>;
 
 }  // namespace
 
@@ -34,7 +39,8 @@ double LbsLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& 
                                  ocl::DeviceBuffer<float>& grad) {
   auto need = [&](const ocl::DeviceBuffer<float>& b, const char* name) {
     if (b.size() != n * kJoints)
-      throw std::invalid_argument(fmt::format("LbsLoss: {} has {} floats, expected n*16 = {}", name, b.size(), n * kJoints));
+      throw std::invalid_argument(
+          fmt::format("LbsLoss: {} has {} floats, expected n*16 = {}", name, b.size(), n * kJoints));
   };
   need(weights, "weights");
   need(targets, "targets");
@@ -42,7 +48,8 @@ double LbsLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& 
   if (n == 0) return 0.0;
   sq_.resize(ctx_, n);
   const double inv = 1.0 / (static_cast<double>(n) * kJoints);
-  loss_.args(static_cast<cl_uint>(n), static_cast<float>(weight * inv), weights.get(), targets.get(), sq_.get(), grad.get());
+  loss_.args(static_cast<cl_uint>(n), static_cast<float>(weight * inv), weights.get(), targets.get(), sq_.get(),
+             grad.get());
   q.launch(loss_, cl::NDRange(ocl::round_up(n, kGroup)), cl::NDRange(kGroup));
   return sum_.sum(q, sq_, 0, n) * inv;
 }
@@ -63,7 +70,8 @@ std::vector<float> lbs_targets(const models::HandModelData& hand, const std::vec
     throw std::invalid_argument(fmt::format("lbs_targets: hand model '{}' weights are {}x{}, expected {}x16", hand.name,
                                             hand.weights.rows(), hand.weights.cols(), V));
   if (positions.size() % 3 != 0)
-    throw std::invalid_argument(fmt::format("lbs_targets: positions has {} floats, expected a multiple of 3", positions.size()));
+    throw std::invalid_argument(
+        fmt::format("lbs_targets: positions has {} floats, expected a multiple of 3", positions.size()));
   if (options.k < 1) throw std::invalid_argument(fmt::format("LbsTargetOptions.k is {}, expected >= 1", options.k));
   const size_t n = positions.size() / 3, k = std::min<size_t>(static_cast<size_t>(options.k), V);
   TemplateCloud cloud{hand.v_template};

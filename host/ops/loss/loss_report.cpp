@@ -9,7 +9,9 @@
 
 namespace handsplat::ops {
 
-void LossReport::add(std::string name, double value, double weight) { terms.push_back({std::move(name), value, weight}); }
+void LossReport::add(std::string name, double value, double weight) {
+  terms.push_back({std::move(name), value, weight});
+}
 
 double LossReport::total() const {
   double t = 0.0;

@@ -29,8 +29,8 @@ MaskLoss::MaskLoss(ocl::Context& ctx, const MaskLossOptions& options) : ctx_(ctx
 
 MaskLossValue MaskLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred,
                                          const ocl::DeviceBuffer<float>& gt, const ocl::DeviceBuffer<float>& mask,
-                                         const ocl::DeviceBuffer<float>& union_mask, int channels, int height, int width,
-                                         ocl::DeviceBuffer<float>& grad) {
+                                         const ocl::DeviceBuffer<float>& union_mask, int channels, int height,
+                                         int width, ocl::DeviceBuffer<float>& grad) {
   MaskTermScales s;
   s.in_weight = options_.in_mask_weight;
   s.background_weight = options_.background_weight;
@@ -39,10 +39,13 @@ MaskLossValue MaskLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<
 
 MaskLossValue MaskLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred,
                                          const ocl::DeviceBuffer<float>& gt, const ocl::DeviceBuffer<float>& mask,
-                                         const ocl::DeviceBuffer<float>& union_mask, int channels, int height, int width,
-                                         const MaskTermScales& s, ocl::DeviceBuffer<float>& grad) {
+                                         const ocl::DeviceBuffer<float>& union_mask, int channels, int height,
+                                         int width, const MaskTermScales& s, ocl::DeviceBuffer<float>& grad) {
   check_image("MaskLoss", channels, height, width,
-              {{"pred", &pred, true}, {"gt", &gt, true}, {"mask", &mask, false}, {"union_mask", &union_mask, false},
+              {{"pred", &pred, true},
+               {"gt", &gt, true},
+               {"mask", &mask, false},
+               {"union_mask", &union_mask, false},
                {"grad", &grad, true}});
   MaskLossValue out;
   const size_t N = static_cast<size_t>(height) * width * channels;
@@ -50,9 +53,11 @@ MaskLossValue MaskLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<
   terms_.resize(ctx_, 2 * N);
   const double inv = 1.0 / static_cast<double>(N);
   const double n_in = s.in_norm > 0 ? s.in_norm : inv, n_bg = s.background_norm > 0 ? s.background_norm : inv;
-  if (!std::isfinite(n_in) || !std::isfinite(n_bg) || !std::isfinite(s.in_weight) || !std::isfinite(s.background_weight))
-    throw std::invalid_argument(fmt::format("MaskLoss: non-finite weight or normaliser (in {} x {}, background {} x {})",
-                                            s.in_weight, n_in, s.background_weight, n_bg));
+  if (!std::isfinite(n_in) || !std::isfinite(n_bg) || !std::isfinite(s.in_weight) ||
+      !std::isfinite(s.background_weight))
+    throw std::invalid_argument(
+        fmt::format("MaskLoss: non-finite weight or normaliser (in {} x {}, background {} x {})", s.in_weight, n_in,
+                    s.background_weight, n_bg));
   loss_.args(cl_int(width), cl_int(height), cl_int(options_.norm == MaskNorm::kL2 ? 1 : 0),
              static_cast<float>(s.in_weight * n_in), static_cast<float>(s.background_weight * n_bg), s.background[0],
              s.background[1], s.background[2], pred.get(), gt.get(), mask.get(), union_mask.get(), terms_.get(),
@@ -65,12 +70,14 @@ MaskLossValue MaskLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<
 }
 
 void MaskLoss::composite(ocl::Queue& q, const ocl::DeviceBuffer<float>& x, const ocl::DeviceBuffer<float>& mask,
-                         const float background[3], int channels, int height, int width, ocl::DeviceBuffer<float>& out) {
+                         const float background[3], int channels, int height, int width,
+                         ocl::DeviceBuffer<float>& out) {
   check_image("MaskLoss::composite", channels, height, width, {{"x", &x, true}, {"mask", &mask, false}});
   const size_t N = static_cast<size_t>(height) * width * channels;
   out.resize(ctx_, N);
   if (N == 0) return;
-  composite_.args(cl_int(width), cl_int(height), background[0], background[1], background[2], x.get(), mask.get(), out.get());
+  composite_.args(cl_int(width), cl_int(height), background[0], background[1], background[2], x.get(), mask.get(),
+                  out.get());
   q.launch(composite_, row_range(width, height, channels), cl::NDRange(kRowGroup, 1, 1));
 }
 

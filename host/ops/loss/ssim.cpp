@@ -31,11 +31,11 @@ SsimLoss::SsimLoss(ocl::Context& ctx, const SsimOptions& options) : ctx_(ctx), o
   window_ = ocl::DeviceBuffer<float>(ctx, q, w, CL_MEM_READ_ONLY);
 }
 
-double SsimLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred, const ocl::DeviceBuffer<float>& gt,
-                                  const ocl::DeviceBuffer<float>& mask, int channels, int height, int width, float weight,
-                                  ocl::DeviceBuffer<float>& grad) {
-  check_image("SsimLoss", channels, height, width, {{"pred", &pred, true}, {"gt", &gt, true}, {"mask", &mask, false},
-                                                     {"grad", &grad, true}});
+double SsimLoss::forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred,
+                                  const ocl::DeviceBuffer<float>& gt, const ocl::DeviceBuffer<float>& mask,
+                                  int channels, int height, int width, float weight, ocl::DeviceBuffer<float>& grad) {
+  check_image("SsimLoss", channels, height, width,
+              {{"pred", &pred, true}, {"gt", &gt, true}, {"mask", &mask, false}, {"grad", &grad, true}});
   const size_t P = static_cast<size_t>(height) * width, N = P * channels;
   if (N == 0) return 0.0;
   const double msum = sum_.sum(q, mask, 0, P);

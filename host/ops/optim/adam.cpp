@@ -17,8 +17,10 @@ constexpr size_t kGroup = 64;
 LogLinearSchedule::LogLinearSchedule(double lr_init, double lr_final, int max_steps)
     : lr_init_(lr_init), lr_final_(lr_final), max_steps_(max_steps) {
   if (!(lr_init > 0) || !(lr_final > 0) || !std::isfinite(lr_init) || !std::isfinite(lr_final))
-    throw std::invalid_argument(fmt::format("LogLinearSchedule: learning rates {} and {}, expected finite values > 0", lr_init, lr_final));
-  if (max_steps < 1) throw std::invalid_argument(fmt::format("LogLinearSchedule: max_steps is {}, expected >= 1", max_steps));
+    throw std::invalid_argument(
+        fmt::format("LogLinearSchedule: learning rates {} and {}, expected finite values > 0", lr_init, lr_final));
+  if (max_steps < 1)
+    throw std::invalid_argument(fmt::format("LogLinearSchedule: max_steps is {}, expected >= 1", max_steps));
 }
 
 double LogLinearSchedule::operator()(int step) const {
@@ -35,16 +37,19 @@ Adam::Adam(ocl::Context& ctx, std::vector<ParamGroup> groups, size_t total, cons
   std::vector<const ParamGroup*> sorted;
   for (const auto& g : groups_) {
     if (g.count == 0 || g.offset + g.count > total)
-      throw std::invalid_argument(fmt::format("Adam: group '{}' covers [{}, {}), expected a non-empty range inside [0, {})",
-                                              g.name, g.offset, g.offset + g.count, total));
+      throw std::invalid_argument(
+          fmt::format("Adam: group '{}' covers [{}, {}), expected a non-empty range inside [0, {})", g.name, g.offset,
+                      g.offset + g.count, total));
     if (!(g.lr >= 0) || !std::isfinite(g.lr))
-      throw std::invalid_argument(fmt::format("Adam: group '{}' learning rate is {}, expected a finite value >= 0", g.name, g.lr));
+      throw std::invalid_argument(
+          fmt::format("Adam: group '{}' learning rate is {}, expected a finite value >= 0", g.name, g.lr));
     sorted.push_back(&g);
   }
   std::sort(sorted.begin(), sorted.end(), [](auto* a, auto* b) { return a->offset < b->offset; });
   for (size_t i = 1; i < sorted.size(); ++i)
     if (sorted[i]->offset < sorted[i - 1]->offset + sorted[i - 1]->count)
-      throw std::invalid_argument(fmt::format("Adam: groups '{}' and '{}' overlap", sorted[i - 1]->name, sorted[i]->name));
+      throw std::invalid_argument(
+          fmt::format("Adam: groups '{}' and '{}' overlap", sorted[i - 1]->name, sorted[i]->name));
   if (!(options.beta1 >= 0 && options.beta1 < 1) || !(options.beta2 >= 0 && options.beta2 < 1) || !(options.eps >= 0))
     throw std::invalid_argument(fmt::format("AdamOptions: betas ({}, {}) eps {}, expected betas in [0, 1) and eps >= 0",
                                             options.beta1, options.beta2, options.eps));
@@ -67,7 +72,8 @@ const ParamGroup& Adam::group(std::string_view name) const {
 
 void Adam::set_lr(std::string_view name, float lr) {
   if (!(lr >= 0) || !std::isfinite(lr))
-    throw std::invalid_argument(fmt::format("Adam::set_lr: group '{}' learning rate {}, expected a finite value >= 0", name, lr));
+    throw std::invalid_argument(
+        fmt::format("Adam::set_lr: group '{}' learning rate {}, expected a finite value >= 0", name, lr));
   for (auto& g : groups_)
     if (g.name == name) {
       g.lr = lr;
@@ -86,8 +92,9 @@ void Adam::reset(ocl::Queue& q) {
 
 void Adam::restore(ocl::Queue& q, const std::vector<float>& m, const std::vector<float>& v, int steps) {
   if (m.size() != total_ || v.size() != total_ || steps < 0)
-    throw std::invalid_argument(fmt::format("Adam::restore: moments of {} and {} floats and step {}, expected {} floats and step >= 0",
-                                            m.size(), v.size(), steps, total_));
+    throw std::invalid_argument(
+        fmt::format("Adam::restore: moments of {} and {} floats and step {}, expected {} floats and step >= 0",
+                    m.size(), v.size(), steps, total_));
   m_.write(q, m);
   v_.write(q, v);
   steps_ = steps;
@@ -96,8 +103,8 @@ void Adam::restore(ocl::Queue& q, const std::vector<float>& m, const std::vector
 void Adam::step(ocl::Queue& q, ocl::DeviceBuffer<float>& params, const ocl::DeviceBuffer<float>& grads, int iteration,
                 const LossReport* report) {
   if (params.size() != total_ || grads.size() != total_)
-    throw std::invalid_argument(fmt::format("Adam::step: params has {} and grads {} floats, expected {}", params.size(),
-                                            grads.size(), total_));
+    throw std::invalid_argument(
+        fmt::format("Adam::step: params has {} and grads {} floats, expected {}", params.size(), grads.size(), total_));
   if (report) {
     LossReport r = *report;
     r.iteration = iteration;
@@ -106,14 +113,17 @@ void Adam::step(ocl::Queue& q, ocl::DeviceBuffer<float>& params, const ocl::Devi
   flags_.fill(q, 0);
   for (size_t i = 0; i < groups_.size(); ++i) {
     const auto& g = groups_[i];
-    check_.args(static_cast<cl_uint>(g.offset), static_cast<cl_uint>(g.count), grads.get(), flags_.get(), static_cast<cl_uint>(i));
+    check_.args(static_cast<cl_uint>(g.offset), static_cast<cl_uint>(g.count), grads.get(), flags_.get(),
+                static_cast<cl_uint>(i));
     q.launch(check_, cl::NDRange(ocl::round_up((g.count + 15) / 16, kGroup)), cl::NDRange(kGroup));
   }
   const auto flags = flags_.read(q);
   for (size_t i = 0; i < groups_.size(); ++i)
     if (flags[i])
-      throw std::runtime_error(fmt::format("Adam: parameter group '{}' has a non-finite gradient (NaN or Inf) at iteration "
-                                           "{}; step skipped, parameters unchanged", groups_[i].name, iteration));
+      throw std::runtime_error(
+          fmt::format("Adam: parameter group '{}' has a non-finite gradient (NaN or Inf) at iteration "
+                      "{}; step skipped, parameters unchanged",
+                      groups_[i].name, iteration));
   const int t = steps_ + 1;
   const double bc1 = 1.0 - std::pow(static_cast<double>(options_.beta1), t);
   const double bc2 = 1.0 - std::pow(static_cast<double>(options_.beta2), t);

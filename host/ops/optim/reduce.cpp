@@ -29,7 +29,8 @@ double DeviceSum::sum_squares(ocl::Queue& q, const ocl::DeviceBuffer<float>& x, 
 
 double DeviceSum::run(ocl::Kernel& k, ocl::Queue& q, const ocl::DeviceBuffer<float>& x, size_t offset, size_t n) {
   if (offset + n > x.size())
-    throw std::invalid_argument(fmt::format("DeviceSum: range [{}, {}) exceeds a buffer of {} floats", offset, offset + n, x.size()));
+    throw std::invalid_argument(
+        fmt::format("DeviceSum: range [{}, {}) exceeds a buffer of {} floats", offset, offset + n, x.size()));
   if (n == 0) return 0.0;
   if (n > 0xffffffffu) throw std::invalid_argument(fmt::format("DeviceSum: {} elements exceed 2^32", n));
   const size_t vecs = std::max<size_t>(n / 16, 1);

@@ -46,7 +46,8 @@ void check_options(const RasterOptions& o) {
 }
 
 bool same_mode(const raster::ColorMode& a, const raster::ColorMode& b) {
-  return a.kind == b.kind && a.floats_per_gaussian() == b.floats_per_gaussian() && a.output_channels() == b.output_channels();
+  return a.kind == b.kind && a.floats_per_gaussian() == b.floats_per_gaussian() &&
+         a.output_channels() == b.output_channels();
 }
 
 // Local memory the compositing kernels declare, in bytes: the staged Batch of
@@ -76,9 +77,12 @@ int bits_for(size_t values) {  // bits needed to represent 0 .. values-1
 
 const char* shape_name(RasterShape shape) {
   switch (shape) {
-    case RasterShape::kLanes: return "lanes";
-    case RasterShape::kPixel: return "pixel";
-    default: return "auto";
+    case RasterShape::kLanes:
+      return "lanes";
+    case RasterShape::kPixel:
+      return "pixel";
+    default:
+      return "auto";
   }
 }
 
@@ -141,7 +145,8 @@ void DeviceGaussians::upload(const ocl::Context& ctx, ocl::Queue& q, const raste
   const size_t cf = static_cast<size_t>(g.color_mode.floats_per_gaussian());
   auto need = [&](const std::vector<float>& v, size_t want, const char* name) {
     if (v.size() != want)
-      throw std::invalid_argument(fmt::format("Gaussians.{} has {} floats, expected n*{} = {}", name, v.size(), want / std::max<size_t>(n, 1), want));
+      throw std::invalid_argument(fmt::format("Gaussians.{} has {} floats, expected n*{} = {}", name, v.size(),
+                                              want / std::max<size_t>(n, 1), want));
   };
   need(g.means, n * 3, "means");
   need(g.quats, n * 4, "quats");
@@ -181,9 +186,7 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
   const auto& info = ctx_.info();
   const int C = shape.color.output_channels();
   const size_t items = static_cast<size_t>(items_x(shape)) * static_cast<size_t>(shape.tile_height);
-  auto need = [&](int b) {
-    return backward ? backward_local_bytes(b, items, C) : forward_local_bytes(b, items, C);
-  };
+  auto need = [&](int b) { return backward ? backward_local_bytes(b, items, C) : forward_local_bytes(b, items, C); };
   // The estimate picks the first batch to try; the driver's CL_KERNEL_LOCAL_MEM_SIZE, which may
   // add its own, has the last word.
   int batch = fitting_batch(shape.batch, info.local_mem_bytes, need);
@@ -205,7 +208,8 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
       name, shape.tile_height, C, need(1), info.local_mem_bytes));
 }
 
-Rasterizer::Rasterizer(ocl::Context& ctx, const RasterOptions& options) : ctx_(ctx), options_(options), scan_(ctx), sort_(ctx) {
+Rasterizer::Rasterizer(ocl::Context& ctx, const RasterOptions& options)
+    : ctx_(ctx), options_(options), scan_(ctx), sort_(ctx) {
   check_options(options_);
   options_.shape = resolve_shape(options_.shape, ctx.info());
   // A device with smaller work-groups than a tile's work-items gets shorter tiles (the image does
@@ -232,12 +236,12 @@ void Rasterizer::ensure_backward_kernels() {
     RasterOptions shape = options_;
     backward_ = compositing_kernel("rasterize_backward", shape, accumulate, true);
     backward_batch_ = shape.batch;
-    sum_partials_ = ocl::Kernel(
-        ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
-        "sum_gaussian_partials");
-    project_backward_ = ocl::Kernel(
-        ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
-        "project_gaussians_backward");
+    sum_partials_ =
+        ocl::Kernel(ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
+                    "sum_gaussian_partials");
+    project_backward_ =
+        ocl::Kernel(ctx_.program("raster/project_gaussians_backward.cl", build_options(options_, false, true, false)),
+                    "project_gaussians_backward");
   }
 }
 
@@ -246,9 +250,11 @@ void Rasterizer::forward(ocl::Queue& q, const DeviceGaussians& g, const raster::
   validate_camera(camera);
   const int C = options_.color.output_channels();
   if (!same_mode(g.color_mode, options_.color))
-    throw std::invalid_argument("Rasterizer::forward: the Gaussians' colour mode differs from the one the rasterizer was built for");
+    throw std::invalid_argument(
+        "Rasterizer::forward: the Gaussians' colour mode differs from the one the rasterizer was built for");
   if (background.size() != static_cast<size_t>(C))
-    throw std::invalid_argument(fmt::format("Rasterizer::forward: background has {} values, expected {}", background.size(), C));
+    throw std::invalid_argument(
+        fmt::format("Rasterizer::forward: background has {} values, expected {}", background.size(), C));
   const size_t n = g.count;
   const int W = camera.width, H = camera.height;
   const size_t pixels = static_cast<size_t>(W) * static_cast<size_t>(H);
@@ -300,9 +306,10 @@ void Rasterizer::forward(ocl::Queue& q, const DeviceGaussians& g, const raster::
     f.bad_inputs = bad_count;
   }
   if (f.bad_inputs > 0)
-    throw std::runtime_error(fmt::format("rasterizer: {} of {} Gaussians have a NaN or infinite mean, rotation, scale, "
-                                         "opacity or colour (or a zero quaternion)",
-                                         f.bad_inputs, n));
+    throw std::runtime_error(
+        fmt::format("rasterizer: {} of {} Gaussians have a NaN or infinite mean, rotation, scale, "
+                    "opacity or colour (or a zero quaternion)",
+                    f.bad_inputs, n));
 
   // 3. Pair offsets in depth order, then the pair count (the one host synchronisation).
   gather_.args(nn, f.order.get(), f.tiles_touched.get(), f.counts_sorted.get());
@@ -336,13 +343,17 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
                           const ocl::DeviceBuffer<float>& v_color, const ocl::DeviceBuffer<float>* v_alpha,
                           const ocl::DeviceBuffer<float>* v_depth, DeviceGaussianGrads& grads) {
   const size_t pixels = static_cast<size_t>(f.width) * static_cast<size_t>(f.height);
-  if (f.gaussians != g.count) throw std::invalid_argument("Rasterizer::backward: the frame was rendered from other Gaussians");
+  if (f.gaussians != g.count)
+    throw std::invalid_argument("Rasterizer::backward: the frame was rendered from other Gaussians");
   if (v_color.size() != pixels * f.channels)
-    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_color has {} floats, expected C*H*W = {}", v_color.size(), pixels * f.channels));
+    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_color has {} floats, expected C*H*W = {}",
+                                            v_color.size(), pixels * f.channels));
   if (v_alpha && v_alpha->size() != pixels)
-    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_alpha has {} floats, expected H*W = {}", v_alpha->size(), pixels));
+    throw std::invalid_argument(
+        fmt::format("Rasterizer::backward: v_alpha has {} floats, expected H*W = {}", v_alpha->size(), pixels));
   if (v_depth && v_depth->size() != pixels)
-    throw std::invalid_argument(fmt::format("Rasterizer::backward: v_depth has {} floats, expected H*W = {}", v_depth->size(), pixels));
+    throw std::invalid_argument(
+        fmt::format("Rasterizer::backward: v_depth has {} floats, expected H*W = {}", v_depth->size(), pixels));
   ensure_backward_kernels();
   const size_t n = g.count;
   const int C = f.channels;
@@ -363,8 +374,7 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
                  cl_int{v_depth != nullptr}, f.ranges.get(), f.pair_vals.get(), f.pair_gaussian.get(), f.xy.get(),
                  f.conic.get(), g.opacities.get(), f.depths.get(), f.radius.get(), f.rgb.get(), f.background.get(),
                  f.final_T.get(), f.final_count.get(), v_color.get(), v_alpha ? v_alpha->get() : v_color.get(),
-                 v_depth ? v_depth->get() : v_color.get(),
-                 options_.deterministic ? f.partials.get() : f.summed.get());
+                 v_depth ? v_depth->get() : v_color.get(), options_.deterministic ? f.partials.get() : f.summed.get());
   const size_t ix = static_cast<size_t>(items_x(options_));
   q.launch(backward_, cl::NDRange(f.tiles_x * ix, static_cast<size_t>(f.tiles_y) * options_.tile_height),
            cl::NDRange(ix, options_.tile_height));
@@ -374,9 +384,8 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
     q.launch(sum_partials_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));
   }
   project_backward_.args(static_cast<cl_uint>(n), f.camera.get(), g.means.get(), g.quats.get(), g.scales.get(),
-                         g.colors.get(), f.conic.get(), f.tiles_touched.get(), f.summed.get(),
-                         grads.means.get(), grads.quats.get(), grads.scales.get(), grads.opacities.get(),
-                         grads.colors.get());
+                         g.colors.get(), f.conic.get(), f.tiles_touched.get(), f.summed.get(), grads.means.get(),
+                         grads.quats.get(), grads.scales.get(), grads.opacities.get(), grads.colors.get());
   q.launch(project_backward_, cl::NDRange(ocl::round_up(n, kGaussianGroup)), cl::NDRange(kGaussianGroup));
 }
 

@@ -34,7 +34,8 @@ void RadixSort::iota(ocl::Queue& q, ocl::DeviceBuffer<cl_uint>& vals, size_t n) 
 void RadixSort::sort(ocl::Queue& q, ocl::DeviceBuffer<cl_uint>& keys, ocl::DeviceBuffer<cl_uint>& vals,
                      ocl::DeviceBuffer<cl_uint>& scratch_keys, ocl::DeviceBuffer<cl_uint>& scratch_vals, size_t n,
                      int key_bits) {
-  if (key_bits < 0 || key_bits > 32) throw std::invalid_argument(fmt::format("RadixSort: key_bits {} not in [0, 32]", key_bits));
+  if (key_bits < 0 || key_bits > 32)
+    throw std::invalid_argument(fmt::format("RadixSort: key_bits {} not in [0, 32]", key_bits));
   if (keys.size() < n || vals.size() < n || scratch_keys.size() < n || scratch_vals.size() < n)
     throw std::length_error(fmt::format("RadixSort: buffers hold {}/{}/{}/{} elements, expected n = {}", keys.size(),
                                         vals.size(), scratch_keys.size(), scratch_vals.size(), n));

@@ -63,7 +63,8 @@ LossGrad ssim_loss(const std::vector<double>& pred, const std::vector<double>& g
   const auto win = gaussian_window(11, 1.5);
   double acc = 0.0;
   for (int c = 0; c < channels; ++c) {
-    std::vector<double> x(pred.begin() + c * P, pred.begin() + (c + 1) * P), y(gt.begin() + c * P, gt.begin() + (c + 1) * P);
+    std::vector<double> x(pred.begin() + c * P, pred.begin() + (c + 1) * P),
+        y(gt.begin() + c * P, gt.begin() + (c + 1) * P);
     std::vector<double> xx(P), yy(P), xy(P);
     for (size_t p = 0; p < P; ++p) {
       xx[p] = x[p] * x[p];

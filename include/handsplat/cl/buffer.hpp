@@ -45,7 +45,9 @@ class DeviceBuffer {
     return *this;
   }
   ~DeviceBuffer() { park(); }
-  DeviceBuffer(const Context& ctx, size_t count, cl_mem_flags flags = CL_MEM_READ_WRITE) { allocate(ctx, count, flags); }
+  DeviceBuffer(const Context& ctx, size_t count, cl_mem_flags flags = CL_MEM_READ_WRITE) {
+    allocate(ctx, count, flags);
+  }
   DeviceBuffer(const Context& ctx, Queue& q, std::span<const T> host, cl_mem_flags flags = CL_MEM_READ_WRITE) {
     allocate(ctx, host.size(), flags);
     write(q, host);
@@ -68,9 +70,12 @@ class DeviceBuffer {
 
   void write(Queue& q, std::span<const T> host, size_t offset = 0) {
     if (offset + host.size() > size_)
-      throw std::length_error(fmt::format("DeviceBuffer::write of {} elements at {} into a buffer of {}", host.size(), offset, size_));
+      throw std::length_error(
+          fmt::format("DeviceBuffer::write of {} elements at {} into a buffer of {}", host.size(), offset, size_));
     if (host.empty()) return;
-    guarded([&] { q.get().enqueueWriteBuffer(buffer_, CL_TRUE, offset * sizeof(T), host.size() * sizeof(T), host.data()); });
+    guarded([&] {
+      q.get().enqueueWriteBuffer(buffer_, CL_TRUE, offset * sizeof(T), host.size() * sizeof(T), host.data());
+    });
   }
   std::vector<T> read(Queue& q) const {
     std::vector<T> out(size_);

@@ -32,7 +32,7 @@ struct ProgramStats {
   size_t loaded_from_disk = 0;
   size_t discarded_corrupt = 0;  // entries the driver rejected
   size_t discarded_foreign = 0;  // entries another device, driver or platform wrote (never shown to the driver)
-  double build_ms = 0.0;  // wall time spent compiling or loading
+  double build_ms = 0.0;         // wall time spent compiling or loading
 };
 
 class Context {

@@ -14,7 +14,9 @@ namespace handsplat::ocl {
 class Profiler;
 
 // Smallest multiple of `multiple` that is >= n.
-constexpr size_t round_up(size_t n, size_t multiple) { return multiple == 0 ? n : (n + multiple - 1) / multiple * multiple; }
+constexpr size_t round_up(size_t n, size_t multiple) {
+  return multiple == 0 ? n : (n + multiple - 1) / multiple * multiple;
+}
 
 // What the device allows one compiled kernel: CL_KERNEL_WORK_GROUP_SIZE, and its local memory
 // (CL_KERNEL_LOCAL_MEM_SIZE: the __local arrays it declares) against CL_DEVICE_LOCAL_MEM_SIZE.

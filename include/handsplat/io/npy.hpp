@@ -18,8 +18,8 @@ const char* npy_dtype_name(NpyDtype dtype);  // "float32", ...
 // An array as read from disk. Data are always held in C (row-major) order: a Fortran-order file is
 // transposed on read. Converters check that the values fit the requested type.
 struct NpyArray {
-  std::filesystem::path path;    // where it came from (for messages)
-  std::vector<int64_t> shape;    // empty = scalar (one element)
+  std::filesystem::path path;  // where it came from (for messages)
+  std::vector<int64_t> shape;  // empty = scalar (one element)
   NpyDtype dtype = NpyDtype::kFloat64;
   std::vector<unsigned char> bytes;  // raw little-endian elements, C order
 
@@ -51,8 +51,7 @@ void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& sh
 void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& shape, std::span<const float> data);
 void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& shape, std::span<const int32_t> data);
 void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& shape, std::span<const int64_t> data);
-void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& shape,
-               std::span<const uint8_t> data);
+void write_npy(const std::filesystem::path& path, const std::vector<int64_t>& shape, std::span<const uint8_t> data);
 // The bytes of a .npy file (what write_npy stores), for in-memory use and tests.
 std::vector<unsigned char> encode_npy(const std::vector<int64_t>& shape, NpyDtype dtype,
                                       std::span<const unsigned char> raw_little_endian);

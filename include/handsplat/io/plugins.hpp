@@ -26,7 +26,8 @@ struct VideoWriter {
   int abi;
   // Opens `file` with the backend `api` (cv::VideoCaptureAPIs) and `fourcc`, writes every RGB frame, and
   // releases the writer (which finalises the container). An empty result does not promise a non-empty file.
-  std::string (*write)(const std::string& file, int api, int fourcc, double fps, const std::vector<cv::Mat>& frames_rgb);
+  std::string (*write)(const std::string& file, int api, int fourcc, double fps,
+                       const std::vector<cv::Mat>& frames_rgb);
 };
 
 // The loaded tables. The module is looked for in $HANDSPLAT_PLUGIN_DIR, then beside the running executable, then in

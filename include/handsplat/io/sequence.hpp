@@ -54,7 +54,7 @@ struct HandTrack {
   std::vector<Eigen::Matrix<double, 45, 1>> hand_pose;  // θ  [T][45]
   std::vector<Eigen::Matrix<double, 10, 1>> betas;      // β  [T][10] (a single [10] on disk is repeated)
   // Ground truth only, optional: posed vertices per frame, camera frame ([T, V, 3] float32 .npy on disk).
-  std::vector<Points3> vertices;         // [T] of [V, 3]
+  std::vector<Points3> vertices;        // [T] of [V, 3]
   std::filesystem::path vertices_file;  // empty when none
 
   int num_frames() const { return static_cast<int>(global_orient.size()); }
@@ -83,9 +83,9 @@ struct SequenceState {
 };
 
 struct SequenceFrame {
-  int source_index = 0;               // index in the full frame list (before sub-sampling)
-  std::filesystem::path image_file;   // absolute
-  cv::Mat image;                      // CV_8UC3, RGB order (not OpenCV's BGR); empty if not loaded
+  int source_index = 0;                   // index in the full frame list (before sub-sampling)
+  std::filesystem::path image_file;       // absolute
+  cv::Mat image;                          // CV_8UC3, RGB order (not OpenCV's BGR); empty if not loaded
   std::array<cv::Mat, kNumAgents> masks;  // CV_8UC1, 1 = agent visible, 0 = not; empty for absent agents
 };
 
@@ -108,10 +108,10 @@ struct Sequence {
 };
 
 struct SequenceLoadOptions {
-  int first = 0;    // first frame kept (index in the full list)
-  int count = -1;   // frames kept after sub-sampling; -1 = all up to the end
-  int stride = 1;   // keep every stride-th frame from `first`
-  int downscale = 1;  // integer factor: images become round(W / k) x round(H / k), intrinsics follow
+  int first = 0;                  // first frame kept (index in the full list)
+  int count = -1;                 // frames kept after sub-sampling; -1 = all up to the end
+  int stride = 1;                 // keep every stride-th frame from `first`
+  int downscale = 1;              // integer factor: images become round(W / k) x round(H / k), intrinsics follow
   bool load_images = true;        // false: check that frame/mask files exist, do not decode them
   bool load_ground_truth = true;  // false: gt.json is neither read nor checked
 };
@@ -123,7 +123,7 @@ struct SequenceLoadOptions {
 Sequence load_sequence(const std::filesystem::path& dir, const SequenceLoadOptions& options = {});
 
 struct SequenceWriteOptions {
-  int jpeg_quality = 92;        // frames are written as .jpg unless png_frames
+  int jpeg_quality = 92;  // frames are written as .jpg unless png_frames
   bool png_frames = false;
   bool write_gt_vertices = true;  // store HandTrack::vertices of the ground truth as .npy
 };

@@ -29,13 +29,13 @@ inline constexpr std::array<int, kNumJoints> kManoParents = {-1, 0, 1, 2, 0, 4, 
 // joints21 order (as smplx's MANO layer): the 16 MANO joints, then the fingertips 16..20 in the order
 // thumb, index, middle, ring, pinky.
 inline constexpr std::array<const char*, kNumJoints21> kJointNames = {
-    "wrist",  "index1",    "index2",    "index3",     "middle1",  "middle2",   "middle3",
-    "pinky1", "pinky2",    "pinky3",    "ring1",      "ring2",    "ring3",     "thumb1",
-    "thumb2", "thumb3",    "thumb_tip", "index_tip",  "middle_tip", "ring_tip", "pinky_tip"};
+    "wrist",  "index1", "index2",    "index3",    "middle1",    "middle2",  "middle3",
+    "pinky1", "pinky2", "pinky3",    "ring1",     "ring2",      "ring3",    "thumb1",
+    "thumb2", "thumb3", "thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip"};
 // The common 21-joint order (OpenPose, ARCTIC, HO3D, FreiHAND): wrist, then per finger base..tip in
 // the order thumb, index, middle, ring, pinky. standard[i] = joints21[kStandardFromJoints21[i]].
-inline constexpr std::array<int, kNumJoints21> kStandardFromJoints21 = {0, 13, 14, 15, 16, 1,  2,  3,  17, 4, 5,
-                                                                       6, 18, 10, 11, 12, 19, 7, 8, 9,  20};
+inline constexpr std::array<int, kNumJoints21> kStandardFromJoints21 = {0, 13, 14, 15, 16, 1,  2, 3, 17, 4, 5,
+                                                                        6, 18, 10, 11, 12, 19, 7, 8, 9,  20};
 
 enum class HandSide { kRight, kLeft };
 
@@ -46,15 +46,15 @@ using RowMatrixXi = Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::Ro
 
 // The arrays of a model, in the layout of the .npy files (C order). V vertices, F faces.
 struct HandModelData {
-  std::string name;                         // e.g. "procedural_right", "mano_right"
+  std::string name;  // e.g. "procedural_right", "mano_right"
   HandSide side = HandSide::kRight;
-  bool flat_hand_mean_default = false;      // what HandModel starts with (HOLD and ARCTIC use false)
-  RowMatrix<3> v_template;                  // [V, 3] metres
-  RowMatrixXi faces;                        // [F, 3] vertex ids, counter-clockwise seen from outside
-  RowMatrixXd j_regressor;                  // [16, V] dense; J = j_regressor * v_shaped
-  RowMatrixXd weights;                      // [V, 16] skinning weights, rows sum to 1
-  RowMatrixXd shapedirs;                    // [3V, 10]: row 3v+c is component c of vertex v (= npy [V,3,10])
-  RowMatrixXd posedirs;                     // [3V, 135]: same row layout (= npy [V,3,135])
+  bool flat_hand_mean_default = false;  // what HandModel starts with (HOLD and ARCTIC use false)
+  RowMatrix<3> v_template;              // [V, 3] metres
+  RowMatrixXi faces;                    // [F, 3] vertex ids, counter-clockwise seen from outside
+  RowMatrixXd j_regressor;              // [16, V] dense; J = j_regressor * v_shaped
+  RowMatrixXd weights;                  // [V, 16] skinning weights, rows sum to 1
+  RowMatrixXd shapedirs;                // [3V, 10]: row 3v+c is component c of vertex v (= npy [V,3,10])
+  RowMatrixXd posedirs;                 // [3V, 135]: same row layout (= npy [V,3,135])
   Eigen::Matrix<double, kNumPose, 1> hands_mean = Eigen::Matrix<double, kNumPose, 1>::Zero();  // axis-angle
   std::array<int, kNumJoints> parents = kManoParents;
   std::array<int, kNumFingertips> fingertip_ids{};  // vertex ids: thumb, index, middle, ring, pinky
@@ -66,10 +66,10 @@ struct HandModelData {
 
 // One hand's parameters. Axis-angle vectors (radians), metres.
 struct HandParams {
-  Eigen::Vector3d global_orient = Eigen::Vector3d::Zero();                 // Φ: rotation of joint 0 about J_0
-  Eigen::Matrix<double, kNumPose, 1> pose = Eigen::Matrix<double, kNumPose, 1>::Zero();  // θ: joints 1..15
+  Eigen::Vector3d global_orient = Eigen::Vector3d::Zero();  // Φ: rotation of joint 0 about J_0
+  Eigen::Matrix<double, kNumPose, 1> pose = Eigen::Matrix<double, kNumPose, 1>::Zero();     // θ: joints 1..15
   Eigen::Matrix<double, kNumShape, 1> shape = Eigen::Matrix<double, kNumShape, 1>::Zero();  // β
-  Eigen::Vector3d transl = Eigen::Vector3d::Zero();                        // Γ: added after everything
+  Eigen::Vector3d transl = Eigen::Vector3d::Zero();  // Γ: added after everything
 
   Eigen::Matrix<double, kNumParams, 1> to_vector() const;  // [Φ, θ, β, Γ]
   static HandParams from_vector(const Eigen::Matrix<double, kNumParams, 1>& v);
@@ -81,7 +81,7 @@ struct HandParams {
 HandParams mirror_hand_params(const HandParams& p);
 
 struct HandOutput {
-  RowMatrix<3> vertices;                     // [V, 3] posed, placed (includes Γ)
+  RowMatrix<3> vertices;                                             // [V, 3] posed, placed (includes Γ)
   Eigen::Matrix<double, kNumJoints21, 3, Eigen::RowMajor> joints21;  // posed, placed; order kJointNames
   // The LBS transforms, row k = the top 3x4 of A_k flattened row-major (entry (r, c) at 4r + c).
   // A_k includes Φ, the rest-joint removal and Γ:  A_k = T(Γ) · G_k · [I, -J_k(β)], where G_k is the
@@ -89,16 +89,16 @@ struct HandOutput {
   // (shaped, pose-corrected) space:  x_posed = Σ_k w_k A_k [x; 1], and vertices = Σ_k w_vk A_k [v_posed; 1].
   Eigen::Matrix<double, kNumJoints, 12, Eigen::RowMajor> transforms;
   Eigen::Matrix<double, kNumJoints, 3, Eigen::RowMajor> rest_joints;  // J(β) = J_reg (T + Sβ)
-  RowMatrix<3> v_shaped;                     // [V, 3] T + Sβ (rest pose, no pose correctives)
-  Eigen::Matrix<double, 48, 1> full_pose;    // [Φ, θ + hands_mean (unless flat)] actually applied
+  RowMatrix<3> v_shaped;                                              // [V, 3] T + Sβ (rest pose, no pose correctives)
+  Eigen::Matrix<double, 48, 1> full_pose;  // [Φ, θ + hands_mean (unless flat)] actually applied
 
-  Eigen::Matrix4d transform(int k) const;    // A_k as a 4x4 with last row [0 0 0 1]
+  Eigen::Matrix4d transform(int k) const;  // A_k as a 4x4 with last row [0 0 0 1]
 };
 
 // Jacobians with respect to the flat parameters [Φ(3), θ(45), β(10), Γ(3)] (column order).
 // With flat_hand_mean = false the derivative wrt θ equals that wrt the full pose (θ + hands_mean).
 struct HandJacobians {
-  Eigen::Matrix<double, 3 * kNumJoints21, kNumParams> joints21;  // row 3j + c: d joints21(j, c)
+  Eigen::Matrix<double, 3 * kNumJoints21, kNumParams> joints21;   // row 3j + c: d joints21(j, c)
   Eigen::Matrix<double, 12 * kNumJoints, kNumParams> transforms;  // row 12k + 4r + c: d A_k(r, c)
   RowMatrixXd vertices;  // [3V, 61] row 3v + c; empty unless requested (it is 1.1 MB for MANO)
 

@@ -41,8 +41,8 @@ inline constexpr ScaledToMax kLpipsGrad{2e-3, 1e-2};
 inline constexpr Elementwise kPoseMeans{1e-6, 1e-5};
 inline constexpr Elementwise kPoseQuats{1e-6, 1e-5};
 inline constexpr Elementwise kPoseScales{1e-9, 1e-6};
-inline constexpr Elementwise kPoseGrad{1e-5, 1e-5};        // v_x, v_q, v_w
-inline constexpr Elementwise kPoseScaleGrad{1e-6, 1e-6};   // v_scales
+inline constexpr Elementwise kPoseGrad{1e-5, 1e-5};       // v_x, v_q, v_w
+inline constexpr Elementwise kPoseScaleGrad{1e-6, 1e-6};  // v_scales
 // Per-joint gradients sum n Gaussians' terms: absolute part kPoseJointGradAtolPerRootN·√n.
 inline constexpr double kPoseJointGradAtolPerRootN = 1e-5;
 inline constexpr double kPoseJointGradRtol = 1e-5;

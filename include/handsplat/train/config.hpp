@@ -58,10 +58,10 @@ struct SingleStageConfig {
   int iterations = 45000;
   double lr_means_init = 1.6e-4;  // log-linear decay over the stage (3DGS)
   double lr_means_final = 1.6e-6;
-  double lr_network = 1e-4;       // the appearance (and geometry) decoder weights
-  double lr_planes = 1e-4;        // the triplane planes (the released code's "vembed")
-  double lr_deformation = 1e-4;   // the LBS decoder weights (hands)
-  double lr_frame = 1e-4;         // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
+  double lr_network = 1e-4;      // the appearance (and geometry) decoder weights
+  double lr_planes = 1e-4;       // the triplane planes (the released code's "vembed")
+  double lr_deformation = 1e-4;  // the LBS decoder weights (hands)
+  double lr_frame = 1e-4;        // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
   // When > 0, the per-frame rate decays log-linearly from lr_frame to this over the stage (large
   // corrections early, a still pose at the end); 0 = constant.
   double lr_frame_final = 0.0;
@@ -98,8 +98,8 @@ struct SingleStageConfig {
 
 struct JointStageConfig {
   int iterations = 5000;
-  int batch_frames = 1;             // frames rendered per iteration (gradients summed); -1: every frame
-  double lr_transl = 1e-4;          // hands' Γ
+  int batch_frames = 1;     // frames rendered per iteration (gradients summed); -1: every frame
+  double lr_transl = 1e-4;  // hands' Γ
   // When > 0, Γ's rate decays log-linearly from lr_transl to this over the stage (the release
   // scripts: 2e-3 -> 2e-5); 0 = constant.
   double lr_transl_final = 0.0;
@@ -133,10 +133,10 @@ struct JointStageConfig {
 };
 
 struct OutputConfig {
-  bool renders = true;      // PNG of every frame, input camera and side view
-  bool video = true;        // the same as two videos
-  bool exr = true;          // R, G, B, A, Z per frame
-  bool meshes = true;       // posed hand meshes and object mesh per frame
+  bool renders = true;              // PNG of every frame, input camera and side view
+  bool video = true;                // the same as two videos
+  bool exr = true;                  // R, G, B, A, Z per frame
+  bool meshes = true;               // posed hand meshes and object mesh per frame
   double side_view_degrees = 90.0;  // orbit of the side camera about the vertical axis
   double fps = 15.0;
   // Side-by-side diagnostic PNGs (frame | render | masks | |difference|) of this many evenly spaced

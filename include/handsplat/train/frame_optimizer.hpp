@@ -26,8 +26,8 @@ void dense_adam_step(std::vector<double>& params, const std::vector<double>& gra
 
 // values, grads: [rows, width]; state.m, state.v sized like values; row_steps grows to rows (zeros).
 // A row is visited when any of its gradients is non-zero. β1, β2 and ε as dense_adam_step.
-void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                        HostAdamState& state, std::vector<int>& row_steps, double lr);
+void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width, HostAdamState& state,
+                        std::vector<int>& row_steps, double lr);
 
 // The shared correction s of a track whose rows are r_t + s: dL/ds is the sum of the rows' gradients,
 // one Adam step (state sized `width`) gives Δs, and Δs is added to every row, so `values` stays the

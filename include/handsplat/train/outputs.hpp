@@ -68,7 +68,6 @@ SequencePsnr write_frame_outputs(ocl::Context& ctx, ocl::Queue& q, const std::fi
 // pass writes the diagnostics of `stage` under diagnostics_dir/diagnostics/ (no other files).
 SequencePsnr masked_psnr_of_sequence(ocl::Context& ctx, ocl::Queue& q, const io::Sequence& sequence,
                                      const std::vector<AgentModel*>& agents, const TrainConfig& config,
-                                     const std::filesystem::path& diagnostics_dir = {},
-                                     const std::string& stage = {});
+                                     const std::filesystem::path& diagnostics_dir = {}, const std::string& stage = {});
 
 }  // namespace handsplat::train

@@ -20,9 +20,9 @@ struct ReconstructOptions {
   std::filesystem::path models_dir = "data/models";
   std::filesystem::path lpips_dir;  // empty: $HANDSPLAT_LPIPS_WEIGHTS
   TrainConfig config;
-  bool resume = false;  // continue from out_dir's checkpoints (config must match the one stored there)
-  std::string device;   // see ocl::select_device
-  bool quiet = false;   // no progress on stdout (the log file still gets it)
+  bool resume = false;        // continue from out_dir's checkpoints (config must match the one stored there)
+  std::string device;         // see ocl::select_device
+  bool quiet = false;         // no progress on stdout (the log file still gets it)
   bool write_outputs = true;  // renders, EXR, meshes, videos (tests switch them off)
   bool evaluate = true;       // metrics when the sequence has ground truth
   const std::atomic<bool>* stop = nullptr;  // Ctrl-C: checkpoint and throw Interrupted

@@ -18,10 +18,10 @@
 #include "handsplat/cl/profiler.hpp"
 #include "handsplat/io/sequence.hpp"
 #include "handsplat/ops/loss/loss_report.hpp"
-#include "handsplat/vgg/network.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/curves.hpp"
 #include "handsplat/train/targets.hpp"
+#include "handsplat/vgg/network.hpp"
 
 namespace handsplat::train {
 
@@ -59,16 +59,14 @@ struct RunShared {
   int stop_after = -1;  // tests: behave as if Ctrl-C came after this many iterations of a job in this process
   std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
 
-  double seconds() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  }
+  double seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
 };
 
 struct StageResult {
-  std::string series;        // "single/right", "joint"
-  int iterations = 0;        // of the stage
-  int iterations_run = 0;    // in this process (fewer after a resume)
-  double seconds = 0.0;      // wall time of this process's iterations
+  std::string series;                          // "single/right", "joint"
+  int iterations = 0;                          // of the stage
+  int iterations_run = 0;                      // in this process (fewer after a resume)
+  double seconds = 0.0;                        // wall time of this process's iterations
   double first_total = 0.0, last_total = 0.0;  // total loss of the first and last iteration run
   std::vector<ocl::KernelTiming> kernels;      // device time per kernel of this job
 };

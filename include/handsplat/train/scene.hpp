@@ -22,7 +22,8 @@ class SceneRenderer {
                ops::RasterFrame& frame, std::vector<models::HandJacobians>* jacs = nullptr,
                const std::array<float, 3>& background = {0.f, 0.f, 0.f});
   // forward() in two halves: pose and concatenate, then rasterize the combined set.
-  void pose(ocl::Queue& q, const std::vector<AgentModel*>& agents, int t, std::vector<models::HandJacobians>* jacs = nullptr);
+  void pose(ocl::Queue& q, const std::vector<AgentModel*>& agents, int t,
+            std::vector<models::HandJacobians>* jacs = nullptr);
   void render(ocl::Queue& q, const raster::Camera& camera, ops::RasterFrame& frame,
               const std::array<float, 3>& background = {0.f, 0.f, 0.f});
   // Replaces the combined set by g (same agents and offsets as the last pose), e.g. a cached pose.
@@ -43,9 +44,9 @@ class SceneRenderer {
   ocl::Context& ctx_;
   ops::Rasterizer raster_;
   std::vector<ops::DeviceGaussians> parts_;  // one per agent
-  ops::DeviceGaussians combined_;             // the agents' Gaussians concatenated, [sum n_a, ...]
-  ops::DeviceGaussianGrads grads_;            // dL/d(combined_), same shapes
-  std::vector<size_t> offsets_;               // [agents + 1] first Gaussian of each agent in combined_, then the total
+  ops::DeviceGaussians combined_;            // the agents' Gaussians concatenated, [sum n_a, ...]
+  ops::DeviceGaussianGrads grads_;           // dL/d(combined_), same shapes
+  std::vector<size_t> offsets_;              // [agents + 1] first Gaussian of each agent in combined_, then the total
 };
 
 }  // namespace handsplat::train

@@ -16,7 +16,7 @@
 namespace handsplat::train {
 
 struct SchedulerReport {
-  std::vector<StageResult> jobs;  // in the order of the specs
+  std::vector<StageResult> jobs;     // in the order of the specs
   std::vector<std::string> devices;  // where each job ran ("P:D name", "+ sub-device i")
   double seconds = 0.0;              // wall time of the whole stage
 };

@@ -19,12 +19,12 @@ namespace handsplat::models::synth {
 struct SynthOptions {
   int frames = 48;
   int width = 256, height = 256;
-  std::string object = "box";          // built-in shape (models/object_shapes.hpp) ...
-  std::filesystem::path object_mesh;   // ... or a mesh file (OBJ / PLY), which wins when set
+  std::string object = "box";         // built-in shape (models/object_shapes.hpp) ...
+  std::filesystem::path object_mesh;  // ... or a mesh file (OBJ / PLY), which wins when set
   unsigned long long seed = 0;
-  double noise = 1.0;                  // NoiseOptions::level
-  int supersample = 2;                 // render at k x resolution, box-filter down (anti-aliasing)
-  double focal = 1.35;                 // fx = fy = focal * width
+  double noise = 1.0;   // NoiseOptions::level
+  int supersample = 2;  // render at k x resolution, box-filter down (anti-aliasing)
+  double focal = 1.35;  // fx = fy = focal * width
   // kLambert (default): lit frames. kFlat: each pixel is the surface albedo alone, so view-independent
   // colours fit the frames exactly; recorded in sequence.json ("generator": {"shading": "flat"}) and
   // in the name (suffix "_flat"). Geometry, masks and the initial estimate do not depend on it.
@@ -36,8 +36,8 @@ const char* shading_name(ShadingModel shading);
 ShadingModel parse_shading(const std::string& name);
 
 struct SynthOutput {
-  io::Sequence sequence;       // frames, masks, initial estimate, ground truth (with vertices)
-  std::vector<cv::Mat> ids;    // per frame CV_32SC1: 0 background, Agent index + 1 elsewhere
+  io::Sequence sequence;     // frames, masks, initial estimate, ground truth (with vertices)
+  std::vector<cv::Mat> ids;  // per frame CV_32SC1: 0 background, Agent index + 1 elsewhere
 };
 
 // Deterministic for (options, models). A mesh file is centred on its bounding box and, if its largest

@@ -1,7 +1,7 @@
 // CPU z-buffer triangle rasterizer for ground-truth frames, independent of the Gaussian rasterizer:
 // perspective-correct barycentrics, vertex colours with an optional procedural texture, Lambert +
-// ambient shading (or the albedo alone), and an ID buffer (agent id per pixel) from which the masks come. OpenCV camera axes,
-// pixel (i, j) centred at (i + 0.5, j + 0.5). Partners: host/models/synth/mesh_raster.cpp,
+// ambient shading (or the albedo alone), and an ID buffer (agent id per pixel) from which the masks come. OpenCV camera
+// axes, pixel (i, j) centred at (i + 0.5, j + 0.5). Partners: host/models/synth/mesh_raster.cpp,
 // tests/models/test_mesh_raster.cpp, the generator (models/synth/generator.hpp).
 #pragma once
 
@@ -19,12 +19,12 @@ namespace handsplat::models::synth {
 using ProceduralTexture = std::function<Eigen::Vector3d(const Eigen::Vector3d& tex, const Eigen::Vector3d& albedo)>;
 
 struct RasterMesh {
-  io::Points3 vertices;    // [V, 3] world frame
-  io::Faces3 faces;        // [F, 3]
-  io::Points3 colors;      // [V, 3] albedo in [0, 1]; 0 rows = uniform grey 0.7
-  io::Points3 tex_coords;  // [V, 3] handed to `texture`, interpolated perspective-correctly; optional
+  io::Points3 vertices;       // [V, 3] world frame
+  io::Faces3 faces;           // [F, 3]
+  io::Points3 colors;         // [V, 3] albedo in [0, 1]; 0 rows = uniform grey 0.7
+  io::Points3 tex_coords;     // [V, 3] handed to `texture`, interpolated perspective-correctly; optional
   ProceduralTexture texture;  // optional
-  int id = 1;              // written into the ID buffer; must be > 0 (0 is background)
+  int id = 1;                 // written into the ID buffer; must be > 0 (0 is background)
 };
 
 // kLambert: albedo · (ambient + diffuse · max(0, n·l)). kFlat: the albedo alone, no light term, so that
@@ -48,7 +48,7 @@ struct MeshImage {
   float r(int x, int y, int c) const { return rgb[(static_cast<size_t>(y) * width + x) * 3 + c]; }
   float z(int x, int y) const { return depth[static_cast<size_t>(y) * width + x]; }
   int id_at(int x, int y) const { return id[static_cast<size_t>(y) * width + x]; }
-  cv::Mat to_rgb8() const;         // CV_8UC3, RGB order
+  cv::Mat to_rgb8() const;          // CV_8UC3, RGB order
   cv::Mat mask(int mesh_id) const;  // CV_8UC1, 1 where id == mesh_id
 };
 

@@ -13,15 +13,15 @@ namespace handsplat::models::synth {
 struct NoiseOptions {
   double level = 1.0;
   unsigned long long seed = 0;
-  double hand_depth = 0.035;        // m, per hand, along the ray through the wrist (+ slow drift)
-  double hand_object = 0.015;       // m, per hand, along object centre -> wrist (+ slow drift)
-  double object_depth = 0.025;      // m, along the ray through the object centre
-  double object_rotation = 0.12;    // rad, constant bias
-  double object_scale = 0.05;       // relative
-  double hand_orient = 0.10;        // rad, constant bias of Φ
-  double hand_pose = 0.15;          // rad per θ component, constant bias
-  double hand_shape = 0.8;          // per β component, constant
-  double jitter_rotation = 0.035;   // rad per frame (Φ, θ, object rotation)
+  double hand_depth = 0.035;          // m, per hand, along the ray through the wrist (+ slow drift)
+  double hand_object = 0.015;         // m, per hand, along object centre -> wrist (+ slow drift)
+  double object_depth = 0.025;        // m, along the ray through the object centre
+  double object_rotation = 0.12;      // rad, constant bias
+  double object_scale = 0.05;         // relative
+  double hand_orient = 0.10;          // rad, constant bias of Φ
+  double hand_pose = 0.15;            // rad per θ component, constant bias
+  double hand_shape = 0.8;            // per β component, constant
+  double jitter_rotation = 0.035;     // rad per frame (Φ, θ, object rotation)
   double jitter_translation = 0.004;  // m per frame and axis
 };
 

@@ -95,9 +95,9 @@ class Agent {
   ocl::DeviceBuffer<float> xc_, qc_, sc_, v_raw_geo_, v_feats3_;
   // Per layer: z [out, n_pad] the pre-activation, y [out, n_pad] the output.
   std::vector<ocl::DeviceBuffer<float>> app_z_, app_y_, def_z_, def_y_, geo_z_, geo_y_;
-  std::vector<float> A_, Q_;      // [K, 12], [K, 4] of the last forward, as the pose kernel takes them
-  std::vector<double> Ad_, Qd_;   // the same in double, for the fold of dL/dQ into dL/dA
-  float scale_ = 1.f;             // an object's uniform scale (cbrt det of its block); 1 for hands
+  std::vector<float> A_, Q_;     // [K, 12], [K, 4] of the last forward, as the pose kernel takes them
+  std::vector<double> Ad_, Qd_;  // the same in double, for the fold of dL/dQ into dL/dA
+  float scale_ = 1.f;            // an object's uniform scale (cbrt det of its block); 1 for hands
 };
 
 }  // namespace handsplat::ops

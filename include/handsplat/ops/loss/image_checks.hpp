@@ -19,7 +19,8 @@ struct ImageArg {
 
 inline void check_image(const char* op, int channels, int height, int width, std::initializer_list<ImageArg> args) {
   if (channels < 1 || height < 0 || width < 0)
-    throw std::invalid_argument(fmt::format("{}: image shape C={} H={} W={}, expected C >= 1 and H, W >= 0", op, channels, height, width));
+    throw std::invalid_argument(
+        fmt::format("{}: image shape C={} H={} W={}, expected C >= 1 and H, W >= 0", op, channels, height, width));
   const size_t P = static_cast<size_t>(height) * width;
   for (const auto& a : args) {
     const size_t want = a.per_channel ? P * channels : P;

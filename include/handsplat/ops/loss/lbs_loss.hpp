@@ -18,8 +18,9 @@ class LbsLoss {
 
   // Returns mean (w − t)² (unweighted, read back) and adds weight · d/dw into grad.
   // weights, targets, grad: [n, 16].
-  double forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& weights, const ocl::DeviceBuffer<float>& targets,
-                          size_t n, float weight, ocl::DeviceBuffer<float>& grad);
+  double forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& weights,
+                          const ocl::DeviceBuffer<float>& targets, size_t n, float weight,
+                          ocl::DeviceBuffer<float>& grad);
 
  private:
   ocl::Context& ctx_;
@@ -29,8 +30,8 @@ class LbsLoss {
 };
 
 struct LbsTargetOptions {
-  int k = 8;                      // nearest vertices considered
-  double similarity_l1 = 0.5;     // a neighbour joins the average when ‖w_j − w_nearest‖₁ <= this
+  int k = 8;                       // nearest vertices considered
+  double similarity_l1 = 0.5;      // a neighbour joins the average when ‖w_j − w_nearest‖₁ <= this
   bool distance_weighted = false;  // weight each joining neighbour by exp(−‖x − v_j‖²) instead of 1
 };
 

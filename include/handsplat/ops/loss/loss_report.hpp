@@ -9,7 +9,7 @@
 namespace handsplat::ops {
 
 struct LossTerm {
-  std::string name;  // e.g. "ssim/left", "mask/object", "lbs/right", "contact"
+  std::string name;     // e.g. "ssim/left", "mask/object", "lbs/right", "contact"
   double value = 0.0;   // unweighted
   double weight = 1.0;  // λ
   double weighted() const { return value * weight; }
@@ -20,7 +20,7 @@ struct LossReport {
   std::vector<LossTerm> terms;
 
   void add(std::string name, double value, double weight = 1.0);
-  double total() const;  // Σ weight · value
+  double total() const;                                 // Σ weight · value
   const LossTerm* find(const std::string& name) const;  // null when absent
   // "iter 120: total 0.4127 | ssim/left 0.1021 (x0.2) | ..." on one line.
   std::string format() const;

@@ -40,15 +40,16 @@ class MaskLoss {
 
   // Adds dL/dpred (weights included) into grad; returns the terms (read back, blocking).
   // pred, gt, grad: [C, H, W]; mask, union_mask: [H, W].
-  MaskLossValue forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred, const ocl::DeviceBuffer<float>& gt,
-                                 const ocl::DeviceBuffer<float>& mask, const ocl::DeviceBuffer<float>& union_mask,
-                                 int channels, int height, int width, ocl::DeviceBuffer<float>& grad);
+  MaskLossValue forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred,
+                                 const ocl::DeviceBuffer<float>& gt, const ocl::DeviceBuffer<float>& mask,
+                                 const ocl::DeviceBuffer<float>& union_mask, int channels, int height, int width,
+                                 ocl::DeviceBuffer<float>& grad);
 
   // The same with explicit weights, normalisers and background (the options' norm still applies).
-  MaskLossValue forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred, const ocl::DeviceBuffer<float>& gt,
-                                 const ocl::DeviceBuffer<float>& mask, const ocl::DeviceBuffer<float>& union_mask,
-                                 int channels, int height, int width, const MaskTermScales& scales,
-                                 ocl::DeviceBuffer<float>& grad);
+  MaskLossValue forward_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred,
+                                 const ocl::DeviceBuffer<float>& gt, const ocl::DeviceBuffer<float>& mask,
+                                 const ocl::DeviceBuffer<float>& union_mask, int channels, int height, int width,
+                                 const MaskTermScales& scales, ocl::DeviceBuffer<float>& grad);
 
   // out = m·x + (1 − m)·b (out resized to [C, H, W]), and its vjp v_x += m·v_out.
   void composite(ocl::Queue& q, const ocl::DeviceBuffer<float>& x, const ocl::DeviceBuffer<float>& mask,

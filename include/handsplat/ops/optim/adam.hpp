@@ -16,7 +16,7 @@
 namespace handsplat::ops {
 
 struct ParamGroup {
-  std::string name;  // e.g. "means", "triplane", "mlp", "frame_params"
+  std::string name;   // e.g. "means", "triplane", "mlp", "frame_params"
   size_t offset = 0;  // first float in the flat buffer
   size_t count = 0;   // floats in the group
   float lr = 1e-4f;
@@ -72,7 +72,7 @@ class Adam {
   AdamOptions options_;
   int steps_ = 0;
   ocl::Kernel step_, check_;
-  ocl::DeviceBuffer<float> m_, v_;    // [total_] first and second moments, one per parameter
+  ocl::DeviceBuffer<float> m_, v_;   // [total_] first and second moments, one per parameter
   ocl::DeviceBuffer<cl_int> flags_;  // [groups] set by the check kernel when a group's gradient is not finite
 };
 

@@ -72,8 +72,8 @@ struct RasterFrame {
 
   // State kept for backward.
   int tiles_x = 0, tiles_y = 0;
-  ocl::DeviceBuffer<float> final_T;           // [H, W]
-  ocl::DeviceBuffer<cl_uint> final_count;     // [H, W]
+  ocl::DeviceBuffer<float> final_T;        // [H, W]
+  ocl::DeviceBuffer<cl_uint> final_count;  // [H, W]
   ocl::DeviceBuffer<float> xy, conic, depths, radius, rgb, background, camera;
   ocl::DeviceBuffer<cl_int> tile_rect;
   ocl::DeviceBuffer<cl_uint> tiles_touched, depth_keys, order, scratch_a, scratch_b, counts_sorted, offsets;
@@ -119,7 +119,8 @@ class Rasterizer {
   void ensure_backward_kernels();
   // Builds kernels/raster/<name>.cl with the largest batch <= shape.batch whose local memory fits
   // the device (shape.batch is set to it); throws naming the kernel, the need and the limit when none fits.
-  ocl::Kernel compositing_kernel(const std::string& name, RasterOptions& shape, const std::string& extra, bool backward);
+  ocl::Kernel compositing_kernel(const std::string& name, RasterOptions& shape, const std::string& extra,
+                                 bool backward);
 
   ocl::Context& ctx_;
   RasterOptions options_;

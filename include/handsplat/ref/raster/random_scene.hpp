@@ -67,8 +67,8 @@ inline raster::Gaussians random_scene(const SceneSpec& s, const raster::Camera& 
     for (int k = 0; k < cf; ++k) {
       const bool dc = s.color.kind == raster::ColorKind::kFeatures || k < 3;
       // SH: dc so that colour = 0.28·dc + 0.5 lands in [0, 1]; higher bands small.
-      g.colors[i * cf + k] = static_cast<float>(dc ? (s.color.kind == raster::ColorKind::kSh ? (u01(rng) - 0.5) * 3.0 : u01(rng))
-                                                   : 0.3 * normal(rng));
+      g.colors[i * cf + k] = static_cast<float>(
+          dc ? (s.color.kind == raster::ColorKind::kSh ? (u01(rng) - 0.5) * 3.0 : u01(rng)) : 0.3 * normal(rng));
     }
   }
   return g;
