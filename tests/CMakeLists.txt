@@ -15,7 +15,9 @@ endfunction()
 set(HANDSPLAT_DEVICE_AREAS cl cli ops train batch)
 
 # handsplat_area_tests(<area>): every tests/<area>/test_<name>.cpp becomes the CTest `<area>.<name>`,
-# linked against the whole library. A file name listed in SLOW gets the `slow` label.
+# linked against its own layer, handsplat_<area> (which brings the layers below it), and the references
+# (handsplat_ref, the tests' oracle), nothing else: a test that includes a header of a layer above its
+# own fails to build (host/CMakeLists.txt has the order). A file name listed in SLOW gets the `slow` label.
 function(handsplat_area_tests area)
   cmake_parse_arguments(A "" "" "SLOW" ${ARGN})
   file(GLOB tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
@@ -29,7 +31,7 @@ function(handsplat_area_tests area)
     if(name IN_LIST A_SLOW)
       list(APPEND labels slow)
     endif()
-    handsplat_add_test(${area}.${name} SOURCES "${t}" LIBS handsplat LABELS "${labels}")
+    handsplat_add_test(${area}.${name} SOURCES "${t}" LIBS handsplat_${area} handsplat_ref LABELS "${labels}")
   endforeach()
 endfunction()
 
@@ -40,6 +42,13 @@ endfunction()
 # fewer says why next to its call. Only when oclgrind is installed (tools/setup.sh installs it);
 # Oclgrind interprets every instruction, so each filter keeps to cases that take seconds there.
 find_program(HANDSPLAT_OCLGRIND oclgrind)
+# Without oclgrind the pass is one skipped test (exit 77) saying so, and a failure under CI=true, where
+# tools/setup.sh has installed it: a missing pass must not look like a passing one there.
+if(NOT HANDSPLAT_OCLGRIND)
+  add_test(NAME oclgrind.installed
+           COMMAND /bin/sh -c "echo 'SKIPPED: oclgrind is missing, so are the oclgrind.* tests (tools/setup.sh installs it)'; [ \"$CI\" = true ] && exit 1; exit 77")
+  set_tests_properties(oclgrind.installed PROPERTIES LABELS oclgrind SKIP_RETURN_CODE 77)
+endif()
 function(handsplat_oclgrind_test name filter)
   if(NOT HANDSPLAT_OCLGRIND)
     return()
@@ -61,7 +70,7 @@ function(handsplat_oclgrind_test name filter)
                        ENVIRONMENT "HANDSPLAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};HANDSPLAT_DEVICE=;XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/oclgrind_cache/${cache_tag}")
 endfunction()
 
-foreach(area IN ITEMS cl ref io models ops eval train batch cli tools view)
+foreach(area IN ITEMS cl ref io models ops eval train batch cli tools view style)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt")
     add_subdirectory(${area})
   endif()

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-
 #include <functional>
 #include <string>
 
@@ -11,8 +10,8 @@ namespace handsplat::cli {
 
 // Options every device-using command shares.
 struct GlobalOptions {
-  std::string device;    // --device / HANDSPLAT_DEVICE
-  bool profile = false;  // --profile: print per-kernel device time at the end
+  std::string device;   // --device / HANDSPLAT_DEVICE
+  bool timing = false;  // render --timing: print per-kernel device time at the end
 };
 
 // A command's action runs after parsing; it returns the process exit code.

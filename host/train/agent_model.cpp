@@ -7,7 +7,7 @@
 
 #include <stdexcept>
 
-#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 
 namespace handsplat::train {
 
@@ -39,7 +39,8 @@ io::HandTrack to_hand_track(const FrameTrack& values, const io::HandTrack& like)
   io::HandTrack h;
   h.flat_hand_mean = like.flat_hand_mean;
   for (int t = 0; t < values.frames; ++t) {
-    const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(values.row(t)));
+    const auto p =
+        models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(values.row(t)));
     h.global_orient.push_back(p.global_orient);
     h.hand_pose.push_back(p.pose);
     h.betas.push_back(p.shape);
@@ -72,7 +73,7 @@ AgentModel::AgentModel(ocl::Context& ctx, ocl::Queue& q, const AgentSpec& spec)
 std::vector<double> AgentModel::transforms(int t, models::HandJacobians* jac) const {
   const double* r = track.row(t);
   if (!is_hand()) {
-    const auto A = ref::rigid_transform({r[0], r[1], r[2]}, {r[3], r[4], r[5]}, spec_->object_scale);
+    const auto A = models::rigid_transform({r[0], r[1], r[2]}, {r[3], r[4], r[5]}, spec_->object_scale);
     return {A.begin(), A.end()};
   }
   const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(r));
@@ -88,7 +89,7 @@ std::vector<double> AgentModel::frame_gradient(int t, const std::vector<double>&
     std::array<double, 12> vA{};
     std::copy(v_transforms.begin(), v_transforms.begin() + 12, vA.begin());
     Eigen::Vector3d v_phi, v_gamma;
-    ref::rigid_transform_vjp({r[0], r[1], r[2]}, spec_->object_scale, vA, v_phi, v_gamma);
+    models::rigid_transform_vjp({r[0], r[1], r[2]}, spec_->object_scale, vA, v_phi, v_gamma);
     return {v_phi[0], v_phi[1], v_phi[2], v_gamma[0], v_gamma[1], v_gamma[2]};
   }
   if (!jac) throw std::logic_error("AgentModel::frame_gradient: a hand needs the Jacobians of transforms()");
@@ -100,8 +101,8 @@ std::vector<double> AgentModel::frame_gradient(int t, const std::vector<double>&
 
 std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> AgentModel::buffers() {
   std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> out = {{"means", &net.means}, {"planes", &net.planes}};
-  for (auto [prefix, layers] : {std::pair{"appearance", &net.appearance}, {"deformation", &net.deformation},
-                                {"geometry", &net.geometry}})
+  for (auto [prefix, layers] :
+       {std::pair{"appearance", &net.appearance}, {"deformation", &net.deformation}, {"geometry", &net.geometry}})
     for (size_t l = 0; l < layers->size(); ++l) {
       out.emplace_back(fmt::format("{}.{}.W", prefix, l), &(*layers)[l].W);
       out.emplace_back(fmt::format("{}.{}.b", prefix, l), &(*layers)[l].b);
@@ -110,7 +111,8 @@ std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> AgentModel::buffe
 }
 
 std::vector<NamedTensor> AgentModel::tensors() {
-  std::vector<NamedTensor> out = {{"means", &net.means, &grads.means, true}, {"planes", &net.planes, &grads.planes, false}};
+  std::vector<NamedTensor> out = {{"means", &net.means, &grads.means, true},
+                                  {"planes", &net.planes, &grads.planes, false}};
   auto add = [&](const char* prefix, std::vector<ops::AgentLayer>& params, std::vector<ops::AgentLayer>& g) {
     g.resize(params.size());
     for (size_t l = 0; l < params.size(); ++l) {

@@ -18,6 +18,7 @@
 #include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -25,21 +26,23 @@
 #include "handsplat/io/exr_image.hpp"
 #include "handsplat/io/image_codec.hpp"
 #include "handsplat/io/png_image.hpp"
+#include "support/error_of.hpp"
+#include "support/random_data.hpp"
+#include "support/temp_dir.hpp"
 
 namespace handsplat::io {
 namespace {
+
+using handsplat::test::error_of;
 
 namespace fs = std::filesystem;
 
 class ImageFileTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("handsplat_img_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    tmp_.emplace(handsplat::test::TempDir::for_current_test("img"));
+    dir_ = tmp_->path();
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   size_t entries() const {
     size_t n = 0;
@@ -47,26 +50,13 @@ class ImageFileTest : public ::testing::Test {
     return n;
   }
 
+  std::optional<handsplat::test::TempDir> tmp_;  // removed with the fixture
   fs::path dir_;
 };
 
 std::vector<float> random_plane(size_t n, unsigned seed) {
   std::mt19937 rng(seed);
-  std::normal_distribution<float> normal(0.0f, 3.0f);
-  std::vector<float> v(n);
-  for (float& x : v) x = normal(rng);
-  return v;
-}
-
-template <typename F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "did not throw";
-  return "";
+  return test::normal_vector<float>(rng, n, 3.0f);
 }
 
 void expect_contains(const std::string& msg, const std::vector<std::string>& parts) {
@@ -281,8 +271,9 @@ TEST_F(ImageFileTest, PngBytesEqualOpenCvs) {
     for (int x = 0; x < 64; ++x)
       for (int c = 0; c < 3; ++c) {
         const float v = rgb[(y * 64 + x) * 3 + c];
-        bgr.at<cv::Vec3b>(y, x)[2 - c] =
-            static_cast<unsigned char>(!(v > 0.0f) ? 0 : v >= 1.0f ? 255 : std::lround(v * 255.0f));
+        bgr.at<cv::Vec3b>(y, x)[2 - c] = static_cast<unsigned char>(!(v > 0.0f) ? 0
+                                                                    : v >= 1.0f ? 255
+                                                                                : std::lround(v * 255.0f));
       }
   std::vector<unsigned char> want;
   ASSERT_TRUE(cv::imencode(".png", bgr, want));

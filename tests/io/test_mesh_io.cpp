@@ -1,7 +1,6 @@
 // Mesh I/O (host/io/mesh_io.cpp): OBJ and PLY (ASCII, binary LE/BE) round trips against hand-written
 // files, polygon triangulation, and the error messages for every kind of broken file.
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,16 +13,20 @@
 #include <string>
 
 #include "handsplat/io/mesh_io.hpp"
+#include "support/error_of.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using handsplat::io::TriMesh;
 
 namespace {
 
+using handsplat::test::error_of;
+
+// This process's temporary folder, removed at exit.
 fs::path temp_dir() {
-  auto d = fs::temp_directory_path() / ("handsplat_test_mesh_io_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  static const handsplat::test::TempDir d("test-mesh-io");
+  return d.path();
 }
 
 void write_text(const fs::path& p, const std::string& s) {
@@ -38,16 +41,6 @@ TriMesh tetra() {
   m.faces.resize(4, 3);
   m.faces << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3;
   return m;
-}
-
-template <typename Fn>
-std::string error_of(Fn fn) {
-  try {
-    fn();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace
@@ -158,8 +151,10 @@ TEST(MeshIo, ErrorsNameTheFileAndTheProblem) {
        "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
        "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\nabc",
        "file ends inside vertex 0"},
-      {"points.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
-                     "end_header\n0 0 0\n", "no element 'face'"},
+      {"points.ply",
+       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n0 0 0\n",
+       "no element 'face'"},
       {"nohead.ply", "ply\nformat ascii 1.0\nelement vertex 1\n", "no 'end_header'"},
       {"notply.ply", "solid stl\n", "not a PLY file"},
       {"mesh.stl", "solid\n", "unknown mesh extension '.stl'"},

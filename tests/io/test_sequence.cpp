@@ -12,6 +12,7 @@
 #include <string>
 
 #include "handsplat/io/sequence.hpp"
+#include "support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 namespace io = handsplat::io;
@@ -21,8 +22,10 @@ namespace {
 
 constexpr int kW = 16, kH = 12, kT = 4;
 
+// A fresh subfolder of this process's temporary folder, which is removed at exit.
 fs::path fresh_dir(const std::string& name) {
-  const auto d = fs::temp_directory_path() / ("handsplat_test_sequence_" + std::to_string(::getpid())) / name;
+  static const handsplat::test::TempDir root("test-sequence");
+  const fs::path d = root.path() / name;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -342,8 +345,8 @@ TEST(Sequence, HoldLabelMap) {
   io::SequenceLoadOptions opt;
   opt.count = 2;
   const io::Sequence r = io::load_sequence(dir, opt);
-  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[0]), 9);   // right: 150
-  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[1]), 4);   // left: 250
-  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[2]), 4);   // object: 50
+  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[0]), 9);  // right: 150
+  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[1]), 4);  // left: 250
+  EXPECT_EQ(cv::countNonZero(r.frames[1].masks[2]), 4);  // object: 50
   EXPECT_EQ(r.frames[1].masks[0].at<uint8_t>(2, 2), 1);
 }

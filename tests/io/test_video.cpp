@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "handsplat/io/video.hpp"
+#include "support/skip.hpp"
 #include "support/temp_dir.hpp"
 
 namespace handsplat::io {
@@ -40,7 +41,6 @@ std::vector<cv::Mat> colour_frames() {
 
 class VideoTest : public ::testing::Test {
  protected:
-
   std::vector<std::string> entries() const { return tmp_.entries(); }
 
   // Reads every frame back and compares its mean colour (converted to RGB) with kColours.
@@ -79,7 +79,7 @@ TEST_F(VideoTest, AviReadsBackWithFrameCountAndColours) {
 TEST_F(VideoTest, Mp4ReadsBackWhenTheBackendHasAnEncoder) {
   const fs::path p = dir_ / "out.mp4";
   std::string why;
-  if (!write_video(p, colour_frames(), kFps, &why)) GTEST_SKIP() << "no mp4 encoder here: " << why;
+  if (!write_video(p, colour_frames(), kFps, &why)) HANDSPLAT_SKIP_MISSING_TOOL("no mp4 encoder here: " << why);
   expect_colour_frames(p);
   EXPECT_EQ(entries(), std::vector<std::string>{"out.mp4"});
 }

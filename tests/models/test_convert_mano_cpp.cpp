@@ -7,6 +7,8 @@
 
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
+#include "support/skip.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 
@@ -14,18 +16,18 @@ namespace fs = std::filesystem;
 using namespace handsplat::models;
 
 TEST(ConvertMano, ConvertedFakeManoLoadsInCpp) {
-  if (!fs::exists("/usr/bin/python3")) GTEST_SKIP() << "no /usr/bin/python3";
+  if (!fs::exists("/usr/bin/python3")) HANDSPLAT_SKIP_MISSING_TOOL("no /usr/bin/python3");
   const fs::path src = handsplat::test::source_dir();
-  const fs::path dir = fs::temp_directory_path() / ("handsplat_convert_mano_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  const handsplat::test::TempDir tmp = handsplat::test::TempDir::for_current_test("convert-mano");
+  const fs::path& dir = tmp.path();
   const std::string py = "/usr/bin/python3 ";
   const std::string make = py + (src / "tests/models/test_convert_mano.py").string() + " --make-fake " + dir.string();
   ASSERT_EQ(std::system(make.c_str()), 0) << make;
   const std::string tool = py + (src / "tools/convert_mano.py").string() + " ";
   const std::string right = tool + (dir / "MANO_RIGHT.pkl").string() + " " + (dir / "right").string() + " > /dev/null";
   const std::string left = tool + (dir / "MANO_LEFT.pkl").string() + " " + (dir / "left").string() + " > /dev/null";
-  const std::string fixed = tool + (dir / "MANO_LEFT.pkl").string() + " " + (dir / "fixed").string() +
-                            " --fix-left-shapedirs > /dev/null";
+  const std::string fixed =
+      tool + (dir / "MANO_LEFT.pkl").string() + " " + (dir / "fixed").string() + " --fix-left-shapedirs > /dev/null";
   ASSERT_EQ(std::system(right.c_str()), 0) << right;
   ASSERT_EQ(std::system(left.c_str()), 0) << left;
   ASSERT_EQ(std::system(fixed.c_str()), 0) << fixed;
@@ -44,7 +46,6 @@ TEST(ConvertMano, ConvertedFakeManoLoadsInCpp) {
     ASSERT_EQ(lf.data().shapedirs.row(3 * v), -l.data().shapedirs.row(3 * v)) << "vertex " << v;
     ASSERT_EQ(lf.data().shapedirs.row(3 * v + 1), l.data().shapedirs.row(3 * v + 1)) << "vertex " << v;
   }
-  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include "handsplat/models/object_model.hpp"
 #include "handsplat/models/object_shapes.hpp"
 #include "handsplat/models/synth/motion_script.hpp"
+#include "support/temp_dir.hpp"
 
 namespace models = handsplat::models;
 namespace io = handsplat::io;
@@ -62,7 +63,8 @@ TEST(Object, BuiltinShapesAreClosedOutwardAndSized) {
   // Rounded box of 0.16 x 0.10 x 0.09 with 8 mm edges: volume = box - edge and corner losses,
   // V = abc - (4 - π) r² (a + b + c - 6r) - (8 - 4π/3) r³ (exact for a rounded box).
   const double a = 0.16, b = 0.10, c = 0.09, r = 0.008;
-  const double want = a * b * c - (4 - std::numbers::pi) * r * r * (a + b + c - 6 * r) - (8 - 4 * std::numbers::pi / 3) * r * r * r;
+  const double want =
+      a * b * c - (4 - std::numbers::pi) * r * r * (a + b + c - 6 * r) - (8 - 4 * std::numbers::pi / 3) * r * r * r;
   const io::TriMesh box = models::make_builtin_object("box");
   EXPECT_NEAR(volume(box), want, 0.01 * want);  // tessellation of the rounded edges
   const Eigen::Vector3d ext = box.vertices.colwise().maxCoeff() - box.vertices.colwise().minCoeff();
@@ -133,8 +135,8 @@ TEST(Object, PosingIsRotationScaleTranslation) {
 }
 
 TEST(Object, LoadNamesTheFile) {
-  const auto dir = std::filesystem::temp_directory_path() / ("handsplat_test_object_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const handsplat::test::TempDir tmp = handsplat::test::TempDir::for_current_test("object");
+  const auto& dir = tmp.path();
   const auto good = dir / "box.ply";
   io::write_mesh(good, models::make_builtin_object("box"));
   const auto obj = models::ObjectModel::load(good, 1.5);

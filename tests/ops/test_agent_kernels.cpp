@@ -8,12 +8,15 @@
 #include <cmath>
 #include <random>
 
-#include "handsplat/ref/tolerances.hpp"
 #include "handsplat/models/hand_model.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ops/agent/agent_ops.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/ref/tolerances.hpp"
 #include "models/hand_test_util.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::test {
 namespace {
@@ -21,10 +24,7 @@ namespace {
 using Vec = std::vector<double>;
 
 std::vector<float> random_f(std::mt19937& rng, size_t n, float lo = -1.f, float hi = 1.f) {
-  std::uniform_real_distribution<float> u(lo, hi);
-  std::vector<float> v(n);
-  for (auto& x : v) x = u(rng);
-  return v;
+  return uniform_vector<float>(rng, n, lo, hi);
 }
 Vec to_d(const std::vector<float>& v) { return Vec(v.begin(), v.end()); }
 
@@ -209,10 +209,10 @@ PoseCase random_pose(int K, size_t n, unsigned seed) {
   Vec A;
   for (int k = 0; k < K; ++k) {
     const Eigen::Vector3d phi = Eigen::Vector3d::Random() * 2.0, t = Eigen::Vector3d::Random() * 0.3;
-    const auto a = ref::rigid_transform(phi, t, c.scale);
+    const auto a = models::rigid_transform(phi, t, c.scale);
     A.insert(A.end(), a.begin(), a.end());
   }
-  const auto Q = ref::joint_quats(K, A);
+  const auto Q = models::joint_quats(K, A);
   c.A.assign(A.begin(), A.end());
   c.Q.assign(Q.begin(), Q.end());
   c.x = random_f(rng, n * 3, -0.1f, 0.1f);
@@ -243,12 +243,14 @@ TEST_F(AgentKernels, PoseMatchesReference) {
     const std::string what = "K=" + std::to_string(K) + " n=" + std::to_string(n) + " ";
     expect_near(means.read(queue_), want.means, ref::tol::kPoseMeans.atol, ref::tol::kPoseMeans.rtol, what + "means");
     expect_near(quats.read(queue_), want.quats, ref::tol::kPoseQuats.atol, ref::tol::kPoseQuats.rtol, what + "quats");
-    expect_near(scales.read(queue_), want.scales, ref::tol::kPoseScales.atol, ref::tol::kPoseScales.rtol, what + "scales");
+    expect_near(scales.read(queue_), want.scales, ref::tol::kPoseScales.atol, ref::tol::kPoseScales.rtol,
+                what + "scales");
     const auto G = ref::pose_vjp(K, to_d(c.A), to_d(c.Q), c.scale, to_d(c.x), to_d(c.q), to_d(c.s), to_d(c.w),
                                  to_d(c.vm), to_d(c.vq), to_d(c.vs));
     expect_near(g.x.read(queue_), G.x, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_x");
     expect_near(g.q.read(queue_), G.q, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_q");
-    expect_near(g.scales.read(queue_), G.scales, ref::tol::kPoseScaleGrad.atol, ref::tol::kPoseScaleGrad.rtol, what + "v_scales");
+    expect_near(g.scales.read(queue_), G.scales, ref::tol::kPoseScaleGrad.atol, ref::tol::kPoseScaleGrad.rtol,
+                what + "v_scales");
     expect_near(g.w.read(queue_), G.w, ref::tol::kPoseGrad.atol, ref::tol::kPoseGrad.rtol, what + "v_w");
     const double sum_tol = ref::tol::kPoseJointGradAtolPerRootN * std::sqrt(static_cast<double>(n));
     expect_near(g.A, G.A, sum_tol, ref::tol::kPoseJointGradRtol, what + "v_A");
@@ -299,7 +301,7 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
     return Vec(o.transforms.data(), o.transforms.data() + 16 * 12);
   };
   const Vec A = transforms_of(p);
-  const Vec Q = ref::joint_quats(16, A);
+  const Vec Q = models::joint_quats(16, A);
   const std::vector<float> Af(A.begin(), A.end()), Qf(Q.begin(), Q.end());
   auto dx = up(x), dq = up(qg), ds = up(s), dw = up(w);
   ocl::DeviceBuffer<float> means, quats, scales;
@@ -316,7 +318,7 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   // The same chain from the kernel's dL/dA_k, dL/dQ_k and from the reference's (ref::pose_vjp).
   auto chain = [&](const Vec& v_A, const Vec& v_Q) {
     Vec vA = v_A;
-    ref::fold_quat_grads(16, A, Q, v_Q, vA);
+    models::fold_quat_grads(16, A, Q, v_Q, vA);
     Eigen::Matrix<double, 16, 12, Eigen::RowMajor> gA;
     for (int i = 0; i < 16 * 12; ++i) gA.data()[i] = vA[i];
     return jac.vjp(Eigen::Matrix<double, 21, 3, Eigen::RowMajor>::Zero(), gA);
@@ -328,7 +330,7 @@ TEST_F(AgentKernels, HandChainMatchesFiniteDifferences) {
   auto loss = [&](const Eigen::Matrix<double, models::kNumParams, 1>& v) {
     const auto pp = models::HandParams::from_vector(v);
     const Vec Ap = transforms_of(pp);
-    Vec Qp = ref::joint_quats(16, Ap);
+    Vec Qp = models::joint_quats(16, Ap);
     const auto o = ref::pose_forward(16, Ap, Qp, 1.0, to_d(x), to_d(qg), to_d(s), to_d(w));
     double L = 0;
     for (size_t i = 0; i < n * 3; ++i) L += vm[i] * o.means[i];

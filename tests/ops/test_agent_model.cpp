@@ -11,20 +11,19 @@
 #include <random>
 #include <string>
 
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/ops/agent/agent.hpp"
 #include "handsplat/ref/agent/agent_ref.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/finite_diff.hpp"
+#include "support/random_data.hpp"
 
 namespace handsplat::test {
 namespace {
 
 using Vec = std::vector<double>;
 
-double dotd(const Vec& a, const Vec& b) {
-  double s = 0;
-  for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
-  return s;
-}
+double dotd(const Vec& a, const Vec& b) { return dot(a, b); }
 
 struct Tiny {
   int n = 20, K = 16, R = 4, C = 2;
@@ -72,7 +71,7 @@ Tiny make_tiny(unsigned seed) {
 Vec transforms_of(const std::vector<Eigen::Vector3d>& phi, const std::vector<Eigen::Vector3d>& gamma) {
   Vec A;
   for (size_t k = 0; k < phi.size(); ++k) {
-    const auto a = ref::rigid_transform(phi[k], gamma[k], 1.0);
+    const auto a = models::rigid_transform(phi[k], gamma[k], 1.0);
     A.insert(A.end(), a.begin(), a.end());
   }
   return A;
@@ -135,7 +134,7 @@ RefOut reference(const Tiny& t, const Params& p) {
       }
     }
   }
-  const auto o = ref::pose_forward(t.K, A, ref::joint_quats(t.K, A), 1.0, x, q, sc, w);
+  const auto o = ref::pose_forward(t.K, A, models::joint_quats(t.K, A), 1.0, x, q, sc, w);
   return {o.means, o.quats, ref::sigmoid_forward(craw), o.scales};
 }
 
@@ -169,7 +168,7 @@ Params reference_grads(const Tiny& t, const Params& p) {
     ref::sigmoid_vjp(craw, t.vc, v);
     return v;
   });
-  const Vec A = transforms_of(p.phi, p.gamma), Q = ref::joint_quats(t.K, A);
+  const Vec A = transforms_of(p.phi, p.gamma), Q = models::joint_quats(t.K, A);
   Vec x = p.mu, q(t.init.quats.begin(), t.init.quats.end()), sc(t.init.scales.begin(), t.init.scales.end());
   if (t.cfg.learn_geometry) {
     const Vec graw = mlp(feats, n, {F, 3, 10}, p, 4);
@@ -205,12 +204,12 @@ Params reference_grads(const Tiny& t, const Params& p) {
   g.mu = pg.x;  // x = μ (+ δx): the posed centre's gradient, plus the triplane's below
   ref::triplane_sample_vjp(s, p.planes, p.mu, v_feats, g.planes, g.mu);
   Vec vA = pg.A;
-  ref::fold_quat_grads(t.K, A, Q, pg.Q, vA);
+  models::fold_quat_grads(t.K, A, Q, pg.Q, vA);
   for (int k = 0; k < t.K; ++k) {
     std::array<double, 12> vAk{};
     std::copy(vA.begin() + 12 * k, vA.begin() + 12 * (k + 1), vAk.begin());
     Eigen::Vector3d vphi, vgamma;
-    ref::rigid_transform_vjp(p.phi[k], 1.0, vAk, vphi, vgamma);
+    models::rigid_transform_vjp(p.phi[k], 1.0, vAk, vphi, vgamma);
     g.phi.push_back(vphi);
     g.gamma.push_back(vgamma);
   }
@@ -323,7 +322,7 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
     std::array<double, 12> vA{};
     std::copy(g.transforms.begin() + 12 * k, g.transforms.begin() + 12 * (k + 1), vA.begin());
     Eigen::Vector3d vphi, vgamma;
-    ref::rigid_transform_vjp(p.phi[k], 1.0, vA, vphi, vgamma);
+    models::rigid_transform_vjp(p.phi[k], 1.0, vA, vphi, vgamma);
     for (int c = 0; c < 3; ++c) {
       const std::string joint = " joint " + std::to_string(k) + "[" + std::to_string(c) + "]";
       compare(vphi[c], want_grad.phi[k][c], p.phi[k][c], "phi" + joint);
@@ -342,11 +341,11 @@ TEST_F(AgentModel, ObjectAgentIsRigidlyPlacedAndStartsGrey) {
   ops::Agent agent(ctx_, queue_, t.init, t.cfg);
   EXPECT_EQ(agent.joints(), 1);
   const Eigen::Vector3d phi(0.3, -0.2, 1.1), gamma(0.1, 0.2, 0.6);
-  const auto a = ref::rigid_transform(phi, gamma, 1.5);
+  const auto a = models::rigid_transform(phi, gamma, 1.5);
   ops::DeviceGaussians out;
   agent.forward(queue_, Vec(a.begin(), a.end()), out);
   const auto m = out.means.read(queue_), c = out.colors.read(queue_), s = out.scales.read(queue_);
-  const Eigen::Matrix3d R = ref::rodrigues_d(phi);
+  const Eigen::Matrix3d R = models::rodrigues_d(phi);
   for (int i = 0; i < t.n; ++i) {
     const Eigen::Vector3d x(t.init.means[i * 3], t.init.means[i * 3 + 1], t.init.means[i * 3 + 2]);
     const Eigen::Vector3d want = 1.5 * R * x + gamma;

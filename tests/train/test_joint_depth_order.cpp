@@ -12,7 +12,7 @@
 #include "handsplat/io/sequence.hpp"
 #include "handsplat/io/tensor_archive.hpp"
 #include "handsplat/models/hand_model.hpp"
-#include "handsplat/ref/agent/agent_ref.hpp"
+#include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/depth_order.hpp"
 #include "handsplat/train/reconstruct.hpp"
@@ -38,7 +38,7 @@ Eigen::Vector3d transl_of(const std::vector<double>& track, int t) {
 double order_violation(const io::Sequence& seq, io::Agent side, int t, const std::vector<double>& track) {
   const auto& obj = *seq.initial.object;
   std::vector<double> A(12);
-  const Eigen::Matrix3d R = ref::rodrigues_d(obj.rotation[t]);
+  const Eigen::Matrix3d R = models::rodrigues_d(obj.rotation[t]);
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) A[4 * r + c] = obj.scale * R(r, c);
     A[4 * r + 3] = obj.translation[t][r];

@@ -1,5 +1,5 @@
 // Seeded random Gaussian scenes shared by the rasterizer tests, benchmarks and `handsplat selftest`: the benchmark
-// distribution of the rasterizer issue (means uniform in the frustum of a 60° camera at depths
+// distribution of docs/rasterizer.md, "Performance" (means uniform in the frustum of a 60° camera at depths
 // 2-6 m, log-scales uniform in [-4, -1.5], opacity logits N(0, 2), random quaternions, RGB or SH).
 #pragma once
 
@@ -67,8 +67,8 @@ inline raster::Gaussians random_scene(const SceneSpec& s, const raster::Camera& 
     for (int k = 0; k < cf; ++k) {
       const bool dc = s.color.kind == raster::ColorKind::kFeatures || k < 3;
       // SH: dc so that colour = 0.28·dc + 0.5 lands in [0, 1]; higher bands small.
-      g.colors[i * cf + k] = static_cast<float>(dc ? (s.color.kind == raster::ColorKind::kSh ? (u01(rng) - 0.5) * 3.0 : u01(rng))
-                                                   : 0.3 * normal(rng));
+      g.colors[i * cf + k] = static_cast<float>(
+          dc ? (s.color.kind == raster::ColorKind::kSh ? (u01(rng) - 0.5) * 3.0 : u01(rng)) : 0.3 * normal(rng));
     }
   }
   return g;
