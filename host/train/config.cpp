@@ -300,6 +300,13 @@ TrainConfig fast_profile() {
   c.joint.loss_normalization = "mask";
   c.joint.weights.silhouette = 1.0;
   c.joint.contact_weight = 5.0;
+  // Depth order: a hand that stage 1 left behind the object is hidden, and no image term can bring it
+  // back. λ 100 over the 75 % of each hand's overlap most in front (docs/training.md, "Depth order"):
+  // bundled sample CD_h 4.95 -> 3.35 cm², bottle seed 7 13.41 -> 13.35; over every pixel (keep 1)
+  // the sample reached 2.91 but the bottle 16.2, its right hand pushed off by fingertips that stage
+  // 1's finger pose curls behind the bottle.
+  c.joint.depth_order_weight = 100.0;
+  c.joint.depth_order_keep = 0.75;
   c.log_every = 10;
   c.checkpoint_every = 200;
   return c;

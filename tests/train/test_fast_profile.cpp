@@ -1,9 +1,11 @@
 // The README's main job: `fast` profile on the bundled sample (48 frames, 256²), every output.
-// Stated bounds (measured 2026-12-14 on the 2-core PoCL machine: PSNR inside the masks 11.5 dB
-// initial -> 12.7 after stage 1 -> 13.9 after stage 2; CD_h 47.7 -> 42.2 -> 8.0 cm²):
+// Stated bounds (measured 2026-12-18 on the 2-core PoCL machine: PSNR inside the masks 11.45 dB
+// initial -> 17.95 after stage 1 -> 16.83 after stage 2; CD_h 47.7 -> 33.2 -> 3.35 cm²):
 //   stage-1 losses fall (mean of the last five logged totals below the first five), the PSNR inside
-//   the masks ends at least 1.5 dB above the initial one, and the joint stage ends with CD_h at most
-//   half the initial estimate's.
+//   the masks ends at least 4 dB above the initial one (measured +5.4; other devices round
+//   differently, and a stage-1 change that costs more than a dB should fail here), and the joint stage
+//   ends with CD_h at most a fifth of the initial estimate's (measured 7 %; before the joint stage
+//   compared images as stage 1 does it ended at 17 %).
 #include <gtest/gtest.h>
 
 #include "handsplat/io/gaussian_ply.hpp"
@@ -43,9 +45,9 @@ TEST(FastProfile, BundledSampleEndToEnd) {
     EXPECT_LT(last, first) << series;
   }
   const double psnr0 = s["psnr_masked_db"]["initial"], psnr2 = s["psnr_masked_db"]["joint"];
-  EXPECT_GT(psnr2, psnr0 + 1.5) << "PSNR inside the masks, initial " << psnr0 << " dB, final " << psnr2 << " dB";
+  EXPECT_GT(psnr2, psnr0 + 4.0) << "PSNR inside the masks, initial " << psnr0 << " dB, final " << psnr2 << " dB";
   const double cd0 = s["metrics"]["initial"]["cd_h"], cd2 = s["metrics"]["joint"]["cd_h"];
-  EXPECT_LT(cd2, 0.5 * cd0) << "CD_h initial " << cd0 << " cm², joint " << cd2 << " cm²";
+  EXPECT_LT(cd2, 0.2 * cd0) << "CD_h initial " << cd0 << " cm², joint " << cd2 << " cm²";
   RecordProperty("psnr_initial", std::to_string(psnr0));
   RecordProperty("psnr_joint", std::to_string(psnr2));
   RecordProperty("cd_h_initial", std::to_string(cd0));

@@ -84,6 +84,7 @@ TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
   c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background =
       c.joint.weights.silhouette = 0.0;
   c.joint.depth_order_weight = 100.0;
+  c.joint.depth_order_keep = 1.0;  // every pixel: this sequence's poses are exact
   auto joint = [&](const std::string& sequence) {
     train::ReconstructOptions o;
     o.sequence_dir = dir.path() / sequence;
