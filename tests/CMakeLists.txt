@@ -6,6 +6,13 @@ function(handsplat_add_test name)
   add_executable(${exe} ${T_SOURCES})
   target_include_directories(${exe} PRIVATE "${PROJECT_SOURCE_DIR}/tests")
   target_link_libraries(${exe} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main handsplat_warnings)
+  # The suites' own code is set-up and comparisons around the libraries (built with the project's
+  # flags): -O1 compiles a test's GoogleTest and Eigen templates 20-25 % faster than -O3 (measured on
+  # ops.loss_penetration and train.joint_penetration), and the whole test command has to fit CI's 15
+  # minutes on two cores, most of which is building.
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${exe} PRIVATE -O1)
+  endif()
   add_test(NAME ${name} COMMAND ${exe})
   set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}" ENVIRONMENT "HANDSPLAT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()
