@@ -13,6 +13,7 @@
 #include "handsplat/io/tensor_archive.hpp"
 #include "handsplat/models/hand_model.hpp"
 #include "handsplat/models/pose_transforms.hpp"
+#include "handsplat/train/agent_model.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/depth_order.hpp"
 #include "handsplat/train/reconstruct.hpp"
@@ -52,19 +53,7 @@ double order_violation(const io::Sequence& seq, io::Agent side, int t, const std
       .loss.value;
 }
 
-std::vector<double> track_of(const io::HandTrack& h) {
-  std::vector<double> v;
-  for (int t = 0; t < h.num_frames(); ++t) {
-    models::HandParams p;
-    p.global_orient = h.global_orient[t];
-    p.pose = h.hand_pose[t];
-    p.shape = h.betas[t];
-    p.transl = h.transl[t];
-    const auto x = p.to_vector();
-    v.insert(v.end(), x.data(), x.data() + kP);
-  }
-  return v;
-}
+std::vector<double> track_of(const io::HandTrack& h) { return train::hand_track_values(h).values; }
 
 TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
   TempDir dir("joint_depth_order");

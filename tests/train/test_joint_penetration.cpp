@@ -13,6 +13,7 @@
 #include "handsplat/models/pose_transforms.hpp"
 #include "handsplat/models/synth/generator.hpp"
 #include "handsplat/ops/loss/penetration_loss.hpp"
+#include "handsplat/train/agent_model.hpp"
 #include "handsplat/train/config.hpp"
 #include "handsplat/train/reconstruct.hpp"
 #include "support/synthetic.hpp"
@@ -57,19 +58,7 @@ Depth depth_of(const io::Sequence& seq, const ops::SdfGrid& sdf, const std::vect
   return d;
 }
 
-std::vector<double> initial_hand(const io::HandTrack& h) {
-  std::vector<double> v;
-  for (int t = 0; t < h.num_frames(); ++t) {
-    models::HandParams p;
-    p.global_orient = h.global_orient[t];
-    p.pose = h.hand_pose[t];
-    p.shape = h.betas[t];
-    p.transl = h.transl[t];
-    const auto x = p.to_vector();
-    v.insert(v.end(), x.data(), x.data() + kP);
-  }
-  return v;
-}
+std::vector<double> initial_hand(const io::HandTrack& h) { return train::hand_track_values(h).values; }
 
 TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
   TempDir dir("joint_penetration");
