@@ -70,6 +70,9 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.background", c.single.background);
   v("single.loss_normalization", c.single.loss_normalization);
   v("single.lbs_target_every", c.single.lbs_target_every);
+  v("single.occlusion_band", c.single.occlusion_band);
+  v("single.occlusion_band_object", c.single.occlusion_band_object);
+  v("single.occlusion_tolerance", c.single.occlusion_tolerance);
   visit_weights(v, "single.weights.", c.single.weights, true);
   v("joint.iterations", c.joint.iterations);
   v("joint.batch_frames", c.joint.batch_frames);
@@ -437,6 +440,10 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("single.lr_frame_shared", c.single.lr_frame_shared);
   non_negative("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
   non_negative("single.frame_shared_from", c.single.frame_shared_from);
+  for (auto [name, band] : {std::pair{"single.occlusion_band", c.single.occlusion_band},
+                            {"single.occlusion_band_object", c.single.occlusion_band_object}})
+    if (band < 0 || band > 64) bad.push_back(fmt::format("'{}' is {}, expected 0..64 pixels", name, band));
+  non_negative("single.occlusion_tolerance", c.single.occlusion_tolerance);
   non_negative("joint.lr_transl_final", c.joint.lr_transl_final);
   if (c.single.frame_optimizer != "dense" && c.single.frame_optimizer != "lazy")
     bad.push_back(

@@ -17,6 +17,7 @@
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
 #include "handsplat/train/joint_stage.hpp"
+#include "handsplat/train/occlusion_band.hpp"
 #include "handsplat/train/op_options.hpp"
 #include "handsplat/train/outputs.hpp"
 #include "handsplat/train/scheduler.hpp"
@@ -144,6 +145,19 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
   shared.targets = &targets;
   shared.config = &cfg;
   shared.lpips = lpips.weights ? &*lpips.weights : nullptr;
+  std::optional<OcclusionBands> occlusion;
+  int object_band = cfg.single.occlusion_band_object;
+  if (object_band > 0 && seq.has(io::Agent::kObject) &&
+      !(seq.initial.object && seq.initial.object->mesh.num_faces() > 0)) {
+    object_band = 0;
+    warnings.push_back("single.occlusion_band_object is off: the initial estimate's object has no mesh faces");
+    progress.message("warning: " + warnings.back());
+  }
+  if ((cfg.single.occlusion_band > 0 || object_band > 0) && specs.size() > 1) {
+    occlusion.emplace(seq, specs, OcclusionBandOptions{cfg.single.occlusion_band, cfg.single.occlusion_tolerance},
+                      OcclusionBandOptions{object_band, cfg.single.occlusion_tolerance});
+    shared.occlusion = &*occlusion;
+  }
   shared.curves = &curves;
   shared.progress = &progress;
   shared.stop = o.stop;

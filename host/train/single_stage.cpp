@@ -17,6 +17,7 @@
 #include "handsplat/train/checkpoint_key.hpp"
 #include "handsplat/train/frame_optimizer.hpp"
 #include "handsplat/train/image_terms.hpp"
+#include "handsplat/train/occlusion_band.hpp"
 #include "handsplat/train/op_options.hpp"
 #include "handsplat/train/temporal_terms.hpp"
 
@@ -100,8 +101,12 @@ class SingleJob {
     const size_t P = static_cast<size_t>(H) * W;
     const int t = sample_frame(cfg_.seed, kStageSingle, static_cast<int>(model_.spec().which), it, 0, seq.num_frames());
     const auto background = images_.background(cfg_.seed, kStageSingle, static_cast<int>(model_.spec().which), it, 0);
+    std::optional<cv::Mat> exposed;
+    if (shared_.occlusion && shared_.occlusion->enabled(model_.spec().which))
+      exposed = shared_.occlusion->exposed(t, model_.spec().which, model_.track.row(t));
     shared_.targets->upload(ctx_, q_, t, model_.spec().which, targets_,
-                            images_.comparison().released() ? background.data() : nullptr);
+                            images_.comparison().released() ? background.data() : nullptr,
+                            exposed ? &*exposed : nullptr);
     if (lbs_every_ > 0 && it % lbs_every_ == 0 && it > 0) refresh_lbs_targets();
     models::HandJacobians jac;
     const auto A = model_.transforms(t, model_.is_hand() ? &jac : nullptr);

@@ -29,7 +29,7 @@ TargetImages::TargetImages(const io::Sequence& sequence)
 }
 
 void TargetImages::host_planes(int t, std::optional<io::Agent> agent, std::vector<float>& gt, std::vector<float>& mask,
-                               std::vector<float>& union_mask) const {
+                               std::vector<float>& union_mask, const cv::Mat* exposed) const {
   const auto& f = (*frames_).at(static_cast<size_t>(t));
   const size_t P = static_cast<size_t>(width_) * height_;
   gt.assign(3 * P, 0.f);
@@ -37,12 +37,16 @@ void TargetImages::host_planes(int t, std::optional<io::Agent> agent, std::vecto
   union_mask.assign(P, 0.f);
   const cv::Mat* own = agent ? &f.masks[static_cast<int>(*agent)] : nullptr;
   if (own && own->empty()) throw std::invalid_argument(fmt::format("frame {}: no {} mask", t, io::agent_name(*agent)));
+  if (exposed && (exposed->type() != CV_8UC1 || exposed->cols != width_ || exposed->rows != height_))
+    throw std::invalid_argument(fmt::format("frame {}: exposed-band map is {}x{} of type {}, expected {}x{} CV_8UC1", t,
+                                            exposed->cols, exposed->rows, exposed->type(), width_, height_));
   for (int y = 0; y < height_; ++y) {
     const auto* rgb = f.image.ptr<uint8_t>(y);
     for (int x = 0; x < width_; ++x) {
       const size_t p = static_cast<size_t>(y) * width_ + x;
       float u = 0.f;
       for (io::Agent a : agents_) u = std::max(u, f.masks[static_cast<int>(a)].at<uint8_t>(y, x) ? 1.f : 0.f);
+      if (exposed && exposed->at<uint8_t>(y, x)) u = 0.f;
       union_mask[p] = u;
       const float m = own ? (own->at<uint8_t>(y, x) ? 1.f : 0.f) : u;
       mask[p] = m;
@@ -52,9 +56,9 @@ void TargetImages::host_planes(int t, std::optional<io::Agent> agent, std::vecto
 }
 
 void TargetImages::upload(const ocl::Context& ctx, ocl::Queue& q, int t, std::optional<io::Agent> agent,
-                          DeviceTargets& out, const float* background) const {
+                          DeviceTargets& out, const float* background, const cv::Mat* exposed) const {
   std::vector<float> gt, mask, u;
-  host_planes(t, agent, gt, mask, u);
+  host_planes(t, agent, gt, mask, u, exposed);
   out.mask_area = 0.0;
   out.background_area = 0.0;
   for (size_t p = 0; p < mask.size(); ++p) {

@@ -81,6 +81,11 @@ TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
   refused({{"joint", {{"depth_order_margin", "1cm"}}}}, "joint.depth_order_margin");
   refused({{"joint", {{"depth_order_keep", 0.0}}}}, "joint.depth_order_keep");
   refused({{"single", {{"frame_optimizer", "sgd"}}}}, "single.frame_optimizer");
+  refused({{"single", {{"occlusion_band", -1}}}}, "single.occlusion_band");
+  refused({{"single", {{"occlusion_band", 65}}}}, "single.occlusion_band");
+  refused({{"single", {{"occlusion_band", 1.5}}}}, "single.occlusion_band");
+  refused({{"single", {{"occlusion_band_object", -2}}}}, "single.occlusion_band_object");
+  refused({{"single", {{"occlusion_tolerance", -0.01}}}}, "single.occlusion_tolerance");
   refused({{"joint", {{"background", "grey"}}}}, "joint.background");
   refused({{"joint", {{"loss_normalization", "area"}}}}, "joint.loss_normalization");
   refused({{"joint", {{"lr_transl_final", -1e-5}}}}, "joint.lr_transl_final");

@@ -93,6 +93,14 @@ struct SingleStageConfig {
   // nearest model vertices, kept where exp(−L1/0.02) > 0.9, the released code); 0 = frozen at
   // initialisation.
   int lbs_target_every = 0;
+  // Each agent is rendered alone, so other agents' pixels are ignored and splats can spread over them.
+  // Within this many pixels of a hand's mask, another agent's pixel is background for the hand unless
+  // the hand's posed mesh lies behind the one seen there (train/occlusion_band.hpp). 0 = off (the
+  // released code ignores them). occlusion_band_object is the same for the object, whose initial mesh
+  // is a coarser estimate than a hand model's.
+  int occlusion_band = 0;
+  int occlusion_band_object = 0;
+  double occlusion_tolerance = 0.0;  // metres: "behind" is deeper than the other mesh minus this
   LossWeights weights;
 };
 

@@ -48,11 +48,14 @@ class Progress {
   std::map<std::string, std::string> status_;
 };
 
+class OcclusionBands;
+
 struct RunShared {
   const io::Sequence* sequence = nullptr;
   const TargetImages* targets = nullptr;
   const TrainConfig* config = nullptr;
-  const vgg::LpipsWeights* lpips = nullptr;  // null: the VGG term is off (warned once)
+  const vgg::LpipsWeights* lpips = nullptr;   // null: the VGG term is off (warned once)
+  const OcclusionBands* occlusion = nullptr;  // stage 1's single.occlusion_band; null: off
   CurveLog* curves = nullptr;
   Progress* progress = nullptr;
   const std::atomic<bool>* stop = nullptr;  // Ctrl-C

@@ -30,13 +30,14 @@ class TargetImages {
   int height() const { return height_; }
   int frames() const { return static_cast<int>(frames_->size()); }
 
-  // Host planes of frame t: gt for `agent` (nullopt: the union), its mask and the union.
+  // Host planes of frame t: gt for `agent` (nullopt: the union), its mask and the union. Pixels where
+  // `exposed` (CV_8UC1 [H, W], train/occlusion_band.hpp) is set leave the union: background for the agent.
   void host_planes(int t, std::optional<io::Agent> agent, std::vector<float>& gt, std::vector<float>& mask,
-                   std::vector<float>& union_mask) const;
+                   std::vector<float>& union_mask, const cv::Mat* exposed = nullptr) const;
   // The same, uploaded (buffers resized as needed), with the areas; with a background colour b also
   // the frame composited over it outside the mask (out.composite), as the released code compares.
   void upload(const ocl::Context& ctx, ocl::Queue& q, int t, std::optional<io::Agent> agent, DeviceTargets& out,
-              const float* background = nullptr) const;
+              const float* background = nullptr, const cv::Mat* exposed = nullptr) const;
 
  private:
   const std::vector<io::SequenceFrame>* frames_;
