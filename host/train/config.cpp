@@ -251,7 +251,10 @@ TrainConfig fast_profile() {
   TrainConfig c;
   c.profile = "fast";
   c.agents.hand_gaussians = 4096;
-  c.agents.object_gaussians = 4096;
+  // With the occlusion band below, 4x the object's Gaussians sharpened its checker (exact flat box:
+  // 25.6 -> 26.4 dB inside its mask; without the band 22.1 -> 22.5, so the hands' fringe was the
+  // limit first). docs/training.md, "The occlusion band".
+  c.agents.object_gaussians = 16384;
   c.agents.triplane_resolution = 64;
   c.agents.triplane_channels = 16;
   c.single.iterations = 600;
@@ -271,15 +274,23 @@ TrainConfig fast_profile() {
   // ~1 mrad in its ~12 visits, far too little for a regressor's bias, while the shared offset steps
   // every iteration. Measured (docs/training.md, "A sequence-wide correction"): it waits 50 iterations
   // for the appearance (from the start its first steps followed a grey render and moved exact poses
-  // 1.5 mm). At 1e-3 the bundled sample's MPJPE falls 17 % in stage 1 (the dense rows alone: 1.5 %)
-  // and the lit exact box keeps 1.30 mm after both stages; 3e-3 corrects 25-35 % on every noisy
-  // sequence but moves the lit exact box 1.81 mm and train.fit_exact's short run past 1 mm.
-  c.single.lr_frame_shared = 1e-3;
+  // 1.5 mm). At 1e-3 the bundled sample's MPJPE falls 17 % in stage 1 (the dense rows alone: 1.5 %);
+  // 3e-3 corrects 25-35 % on every noisy sequence, and since the occlusion band below keeps exact
+  // poses closer it keeps the lit exact box at 1.49 mm after both stages (without the band 1.81) and
+  // train.fit_exact's short run at 0.91 mm (docs/training.md, "The occlusion band").
+  c.single.lr_frame_shared = 3e-3;
   c.single.lr_frame_shared_final = 1e-4;
   c.single.frame_shared_from = 50;
   c.single.background = "random";
   c.single.loss_normalization = "mask";
   c.single.weights.silhouette = 1.0;
+  // A hand rendered alone spread its splats a pixel over the object it lies on (the object's first
+  // ring of pixels around the hands was 76-79 % of the way to the hand's colour); the band makes those
+  // pixels background where the hand's mesh is not behind the object, and the object's band does the
+  // same for the object's edge over the hands. Exact flat box: the object 22.1 -> 25.6 dB; PSNR up
+  // after both stages on every sequence measured, noisy MPJPE +1-2 %.
+  c.single.occlusion_band = 2;
+  c.single.occlusion_band_object = 2;
   // 720 steps of 4 frames cost what 60 steps over all 48 do, and the extra steps lowered CD_h further
   // (bundled sample 15.0 -> 8.3 cm², bottle seed 7 16.9 -> 18.2: 31.9 -> 26.5 cm² summed).
   c.joint.iterations = 720;
