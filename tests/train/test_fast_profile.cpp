@@ -56,7 +56,8 @@ TEST(FastProfile, BundledSampleEndToEnd) {
   // Every output of docs/training.md, "Outputs (`OUT_DIR/`)".
   for (const char* agent : {"right", "left", "object"}) {
     const auto ply = io::read_gaussian_ply(out / "gaussians" / (std::string(agent) + ".ply"));
-    EXPECT_EQ(ply.count, 4096u) << agent;
+    const int want = std::string(agent) == "object" ? o.config.agents.object_gaussians : o.config.agents.hand_gaussians;
+    EXPECT_EQ(ply.count, static_cast<size_t>(want)) << agent;
     EXPECT_GE(ply.index_of("f_dc_0"), 0);
   }
   const int T = s["frames"];
