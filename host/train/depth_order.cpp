@@ -11,17 +11,22 @@
 
 namespace handsplat::train {
 
+std::vector<float> mesh_depth(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces) {
+  models::synth::RasterMesh m;
+  m.vertices = vertices;
+  m.faces = faces;
+  return models::synth::render_meshes(camera, {m}).depth;
+}
+
 std::vector<float> posed_mesh_depth(const raster::Camera& camera, const io::TriMesh& mesh, std::span<const double> A) {
   if (A.size() != 12)
     throw std::invalid_argument(fmt::format("posed_mesh_depth: A has {} values, expected 12", A.size()));
-  models::synth::RasterMesh m;
-  m.vertices.resize(mesh.vertices.rows(), 3);
+  io::Points3 placed(mesh.vertices.rows(), 3);
   for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v)
     for (int r = 0; r < 3; ++r)
-      m.vertices(v, r) = A[4 * r + 3] + A[4 * r] * mesh.vertices(v, 0) + A[4 * r + 1] * mesh.vertices(v, 1) +
-                         A[4 * r + 2] * mesh.vertices(v, 2);
-  m.faces = mesh.faces;
-  return models::synth::render_meshes(camera, {m}).depth;
+      placed(v, r) = A[4 * r + 3] + A[4 * r] * mesh.vertices(v, 0) + A[4 * r + 1] * mesh.vertices(v, 1) +
+                     A[4 * r + 2] * mesh.vertices(v, 2);
+  return mesh_depth(camera, placed, mesh.faces);
 }
 
 HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces,
@@ -34,10 +39,7 @@ HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3&
                     mask.cols, mask.rows, mask.type(), camera.width, camera.height));
   cv::Mat interior;
   cv::erode(mask, interior, cv::Mat::ones(3, 3, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-  models::synth::RasterMesh m;
-  m.vertices = vertices;
-  m.faces = faces;
-  const auto surface = models::synth::render_meshes(camera, {m}).depth;
+  const auto surface = mesh_depth(camera, vertices, faces);
   const Eigen::Matrix3d Rt = camera.rotation().transpose();
   const Eigen::Vector3d tc = camera.translation();
   ops::DepthOrderInput in;

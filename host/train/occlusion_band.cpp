@@ -9,7 +9,6 @@
 #include <stdexcept>
 
 #include "handsplat/models/pose_transforms.hpp"
-#include "handsplat/models/synth/mesh_raster.hpp"
 #include "handsplat/train/depth_order.hpp"
 
 namespace handsplat::train {
@@ -72,16 +71,19 @@ OcclusionBands::OcclusionBands(const io::Sequence& sequence, std::span<const Age
   if (bytes <= kMaxCachedBytes)
     for (const AgentSpec* s : specs_) {
       auto& per_frame = initial_depth_.emplace_back();
-      for (int t = 0; t < sequence.num_frames(); ++t) per_frame.push_back(mesh_depth(*s, s->initial.row(t)));
+      for (int t = 0; t < sequence.num_frames(); ++t) per_frame.push_back(agent_depth(*s, s->initial.row(t)));
     }
 }
 
-std::vector<float> OcclusionBands::initial_depth(size_t agent_index, int t) const {
-  if (agent_index < initial_depth_.size()) return initial_depth_[agent_index].at(static_cast<size_t>(t));
-  return mesh_depth(*specs_[agent_index], specs_[agent_index]->initial.row(t));
+void OcclusionBands::min_initial_depth(size_t agent_index, int t, std::vector<float>& depth) const {
+  std::vector<float> drawn;
+  if (agent_index >= initial_depth_.size())
+    drawn = agent_depth(*specs_[agent_index], specs_[agent_index]->initial.row(t));
+  const auto& d = drawn.empty() ? initial_depth_[agent_index].at(static_cast<size_t>(t)) : drawn;
+  for (size_t p = 0; p < d.size(); ++p) depth[p] = std::min(depth[p], d[p]);
 }
 
-std::vector<float> OcclusionBands::mesh_depth(const AgentSpec& spec, const double* row) const {
+std::vector<float> OcclusionBands::agent_depth(const AgentSpec& spec, const double* row) const {
   const raster::Camera camera = seq_->intrinsics.camera();
   if (!spec.is_hand()) {
     if (!seq_->initial.object || seq_->initial.object->mesh.num_faces() == 0)  // no surface to be in front of
@@ -90,10 +92,7 @@ std::vector<float> OcclusionBands::mesh_depth(const AgentSpec& spec, const doubl
     return posed_mesh_depth(camera, seq_->initial.object->mesh, A);
   }
   const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(row));
-  models::synth::RasterMesh m;
-  m.vertices = spec.hand->forward(p).vertices;
-  m.faces = spec.hand->data().faces;
-  return models::synth::render_meshes(camera, {m}).depth;
+  return train::mesh_depth(camera, spec.hand->forward(p).vertices, spec.hand->data().faces);
 }
 
 cv::Mat OcclusionBands::exposed(int t, io::Agent agent, const double* own_row) const {
@@ -108,11 +107,10 @@ cv::Mat OcclusionBands::exposed(int t, io::Agent agent, const double* own_row) c
       continue;
     }
     others |= frame.masks[static_cast<int>(s->which)];
-    const auto d = initial_depth(i, t);
-    for (size_t p = 0; p < d.size(); ++p) others_depth[p] = std::min(others_depth[p], d[p]);
+    min_initial_depth(i, t, others_depth);
   }
   if (!own) throw std::invalid_argument(fmt::format("OcclusionBands: no agent '{}'", io::agent_name(agent)));
-  return exposed_band(frame.masks[static_cast<int>(agent)], others, mesh_depth(*own, own_row), others_depth,
+  return exposed_band(frame.masks[static_cast<int>(agent)], others, agent_depth(*own, own_row), others_depth,
                       options_of(agent));
 }
 

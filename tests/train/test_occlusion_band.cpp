@@ -138,7 +138,7 @@ TEST(OcclusionBand, ExactSequenceThroughTheTargets) {
       const cv::Mat& own = seq.frames[t].masks[static_cast<int>(s.which)];
       cv::Mat near;
       cv::dilate(own, near, cv::Mat::ones(2 * band + 1, 2 * band + 1, CV_8U));
-      const auto own_depth = bands.mesh_depth(s, s.initial.row(t));
+      const auto own_depth = bands.agent_depth(s, s.initial.row(t));
       for (int y = 0; y < e.rows; ++y)
         for (int x = 0; x < e.cols; ++x) {
           if (!e.at<uint8_t>(y, x)) continue;
@@ -147,7 +147,7 @@ TEST(OcclusionBand, ExactSequenceThroughTheTargets) {
           for (const auto& o : specs) {
             if (o.which == s.which) continue;
             other |= seq.frames[t].masks[static_cast<int>(o.which)].at<uint8_t>(y, x) != 0;
-            other_z = std::min(other_z, bands.mesh_depth(o, o.initial.row(t))[y * e.cols + x]);
+            other_z = std::min(other_z, bands.agent_depth(o, o.initial.row(t))[y * e.cols + x]);
           }
           ASSERT_TRUE(other && !own.at<uint8_t>(y, x) && near.at<uint8_t>(y, x)) << s.name() << " " << x << "," << y;
           const float z = own_depth[y * e.cols + x];

@@ -18,8 +18,11 @@
 
 namespace handsplat::train {
 
-// [H, W] camera-space z of the mesh's visible surface, +inf where it covers no pixel centre; the mesh's
-// vertices are placed by A = [s R | Γ] (row-major 3x4) first.
+// [H, W] camera-space z of the visible surface of a mesh given in the world frame, +inf where it covers
+// no pixel centre.
+std::vector<float> mesh_depth(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces);
+
+// The same for a mesh whose vertices are placed by A = [s R | Γ] (row-major 3x4) first.
 std::vector<float> posed_mesh_depth(const raster::Camera& camera, const io::TriMesh& mesh, std::span<const double> A);
 
 struct HandDepthOrder {

@@ -43,7 +43,7 @@ class OcclusionBands {
 
   bool enabled(io::Agent agent) const { return options_of(agent).band > 0; }
   // [H, W] depth of `spec`'s mesh posed by one row of its track (hands [Φ θ β Γ], the object [Φ Γ]).
-  std::vector<float> mesh_depth(const AgentSpec& spec, const double* row) const;
+  std::vector<float> agent_depth(const AgentSpec& spec, const double* row) const;
   // exposed_band of `agent` in frame t, its own mesh posed by `own_row`.
   cv::Mat exposed(int t, io::Agent agent, const double* own_row) const;
 
@@ -51,7 +51,8 @@ class OcclusionBands {
   const OcclusionBandOptions& options_of(io::Agent agent) const {
     return agent == io::Agent::kObject ? object_ : hands_;
   }
-  std::vector<float> initial_depth(size_t agent_index, int t) const;
+  // depth = min(depth, the depth map of agent agent_index's initial mesh in frame t).
+  void min_initial_depth(size_t agent_index, int t, std::vector<float>& depth) const;
 
   static constexpr size_t kMaxCachedBytes = size_t{256} << 20;
   const io::Sequence* seq_;
