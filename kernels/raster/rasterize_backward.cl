@@ -6,8 +6,11 @@
 //   dC/dc_g = α_g T_g,   dC/dα_g = T_g (c_g − S_g),   d(1 − T_final)/dα_g = T_final / (1 − α_g),
 // and depth behaves as a colour with background 0. T_g is recovered as T_{g+1} / (1 − α_g).
 // α = o·exp(power) below the 0.99 cap (no gradient where the cap binds), power as in the forward.
-// Lanes are summed in registers and work-items in local memory in a fixed order (a serial sum over
-// the rows in the CPU shape; in the GPU shape over each row's pixels, then over the rows); then, per (Gaussian,
+// Per (Gaussian, work-item) the kernel stages STAGED values (raster_defs.clh: colour, opacity and
+// depth partials and three moments of dL/dpower) instead of all the partials: lanes are summed in
+// registers (eight at once with RGB) and work-items in local memory in a fixed order (a serial sum
+// over the rows in the CPU shape; in the GPU shape over each row's pixels, then over the rows), and
+// the row sums give the conic and mean partials (sum_staged_rows); then, per (Gaussian,
 // tile) pair, either (default) one partial is written at the pair's emission index and
 // sum_gaussian_partials adds a Gaussian's partials in order — bit-identical run to run — or, with
 // ATOMIC_ACCUMULATE, it is added straight into the Gaussian's row with one compare-and-swap add
@@ -27,6 +30,55 @@ inline void atomic_add_float(volatile __global float* p, const float v) {
   while ((old = atomic_cmpxchg(u, assumed, as_uint(as_float(assumed) + v))) != assumed) assumed = old;
 }
 #endif
+
+// Stores zeros as Gaussian k's staged values of a work-item whose pixels it does not touch.
+inline void stage_zero(__local float* out) {
+#if STAGED == 8
+  vstore8((float8)(0.f), 0, out);
+#else
+  for (int q = 0; q < STAGED; ++q) out[q] = 0.f;
+#endif
+}
+
+// Sums Gaussian k's staged values over the tile's rows (row r's at p + r * ITEMS_X * STAGED, already
+// summed over the row's work-items) into its partials. With dy_r = v − (y_r + 0.5) and the row's
+// moments S_m, the partials the per-pixel terms add up to are
+//   dL/dconic = (−½ Σ S2, −Σ dy S1, −½ Σ dy² S0),
+//   dL/du = −(a Σ S1 + b Σ dy S0),   dL/dv = −(c Σ dy S0 + b Σ S1),
+// from dpower/dconic = (−½ dx², −dx dy, −½ dy²) and dpower/du = −(a dx + b dy), dpower/dv = −(c dy + b dx).
+inline void sum_staged_rows(__local const float* p, __local const Batch* B, const uint k, const int py0, float* acc) {
+  float s[STAGED], dyS0 = 0.f, dyS1 = 0.f, dy2S0 = 0.f;
+#if STAGED == 8
+  float8 sv = (float8)(0.f);
+  for (int r = 0; r < TILE_H; ++r) {
+    const float8 x = vload8(0, p + r * ITEMS_X * STAGED);
+    const float dy = B->v[k] - ((float)(py0 + r) + 0.5f);
+    sv += x;
+    dyS0 += dy * x.s5;
+    dyS1 += dy * x.s6;
+    dy2S0 += dy * dy * x.s5;
+  }
+  vstore8(sv, 0, s);
+#else
+  for (int q = 0; q < STAGED; ++q) s[q] = 0.f;
+  for (int r = 0; r < TILE_H; ++r) {
+    __local const float* x = p + r * ITEMS_X * STAGED;
+    const float dy = B->v[k] - ((float)(py0 + r) + 0.5f);
+    for (int q = 0; q < STAGED; ++q) s[q] += x[q];
+    dyS0 += dy * x[STAGE_S0];
+    dyS1 += dy * x[STAGE_S1];
+    dy2S0 += dy * dy * x[STAGE_S0];
+  }
+#endif
+  for (int c = 0; c < CHANNELS; ++c) acc[PARTIAL_COLOR + c] = s[STAGE_COLOR + c];
+  acc[PARTIAL_OPACITY] = s[STAGE_OPACITY];
+  acc[PARTIAL_DEPTH] = s[STAGE_DEPTH];
+  acc[PARTIAL_CONIC + 0] = -0.5f * s[STAGE_S2];
+  acc[PARTIAL_CONIC + 1] = -dyS1;
+  acc[PARTIAL_CONIC + 2] = -0.5f * dy2S0;
+  acc[PARTIAL_U] = -(B->ca[k] * s[STAGE_S1] + B->cb[k] * dyS0);
+  acc[PARTIAL_V] = -(B->cc[k] * dyS0 + B->cb[k] * s[STAGE_S1]);
+}
 
 __kernel void rasterize_backward(const int width, const int height, const uint tiles_x, const int has_v_alpha,
                                  const int has_v_depth,
@@ -48,7 +100,7 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
                                  __global float* partials) {          // [pairs, PARTIALS] out, or with
                                                                       // ATOMIC_ACCUMULATE [n, PARTIALS] +=
   __local Batch B;
-  __local float l_part[BATCH * ITEMS * PARTIALS];
+  __local float l_part[BATCH * ITEMS * STAGED];
   const uint tile = get_group_id(1) * tiles_x + get_group_id(0);
   const int row = get_local_id(1);
   const int item = row * ITEMS_X + (int)get_local_id(0);
@@ -121,27 +173,28 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
     load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
     for (uint k = nb; k-- > 0;) {
-      __local float* out = l_part + (k * ITEMS + item) * PARTIALS;
+      __local float* out = l_part + (k * ITEMS + item) * STAGED;
       const int pos = (int)(b0 - start + k);
       const float dy = B.v[k] - fy;
       intW ok = MASK((intW)(pos) < count);
-      if (row_outside_box(&B, k, dy) || !any(ok)) {
-        for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
+      if (row_outside_box(&B, k, dy, (float)px0) || !any(ok)) {
+        stage_zero(out);
         continue;
       }
       floatW dx, G, alpha;
       ok &= pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
       if (!any(ok)) {
-        for (int q = 0; q < PARTIALS; ++q) out[q] = 0.f;
+        stage_zero(out);
         continue;
       }
       const floatW one_minus = (floatW)(1.f) - alpha;
       const floatW Tg = select(T, T / one_minus, ok);  // transmittance in front of this Gaussian
       const floatW w = select((floatW)(0.f), alpha * Tg, ok);
       floatW v_alpha_px = (floatW)(0.f);
+      floatW v_col[CHANNELS];
       for (int c = 0; c < CHANNELS; ++c) {
         const float col = B.col[k * CHANNELS + c];
-        out[PARTIAL_COLOR + c] = lane_sumW(w * dC[c]);
+        v_col[c] = w * dC[c];
         v_alpha_px += ((floatW)(col)-S[c]) * dC[c];
         S[c] = select(S[c], (floatW)(col)*alpha + one_minus * S[c], ok);
       }
@@ -150,42 +203,39 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       // The cap binds where o·G > 0.99: α is constant there.
       v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & MASK((floatW)(B.o[k]) * G < (floatW)(HANDSPLAT_ALPHA_MAX)));
       const floatW v_power = v_alpha_px * (floatW)(B.o[k]) * G;
-      out[PARTIAL_OPACITY] = lane_sumW(v_alpha_px * G);
-      out[PARTIAL_DEPTH] = lane_sumW(w * dD);
-      out[PARTIAL_CONIC + 0] = lane_sumW(v_power * (-0.5f) * dx * dx);
-      out[PARTIAL_CONIC + 1] = lane_sumW(v_power * (-dy) * dx);
-      out[PARTIAL_CONIC + 2] = -0.5f * dy * dy * lane_sumW(v_power);
-      out[PARTIAL_U] = lane_sumW(-v_power * ((floatW)(B.ca[k]) * dx + (floatW)(B.cb[k] * dy)));
-      out[PARTIAL_V] = lane_sumW(-v_power * ((floatW)(B.cc[k] * dy) + (floatW)(B.cb[k]) * dx));
+      const floatW v_power_dx = v_power * dx;
+#if STAGED == 8
+      vstore8(lane_sums8W(v_col[0], v_col[1], v_col[2], v_alpha_px * G, w * dD, v_power, v_power_dx, v_power_dx * dx),
+              0, out);
+#else
+      for (int c = 0; c < CHANNELS; ++c) out[STAGE_COLOR + c] = lane_sumW(v_col[c]);
+      out[STAGE_OPACITY] = lane_sumW(v_alpha_px * G);
+      out[STAGE_DEPTH] = lane_sumW(w * dD);
+      out[STAGE_S0] = lane_sumW(v_power);
+      out[STAGE_S1] = lane_sumW(v_power_dx);
+      out[STAGE_S2] = lane_sumW(v_power_dx * dx);
+#endif
       T = Tg;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     // Work-items summed in a fixed order: bit-identical run to run.
-#if ITEMS_X == 1
-    // CPU shape: one serial sum over the TILE_H rows per Gaussian.
-    for (uint k = (uint)item; k < nb; k += ITEMS) {
-      float acc[PARTIALS];
-      for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
-      for (int r = 0; r < ITEMS; ++r)
-        for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * ITEMS + r) * PARTIALS + q];
-#else
+#if ITEMS_X > 1
     // GPU shape: each row's first work-item sums its row's TILE_W pixels, then one work-item per
     // Gaussian sums the TILE_H row sums: two short serial sums and one extra barrier per batch. (A
     // tree over the 256 pixels needs 8 barriers per batch, which drivers that run a group's
     // work-items as coroutines, such as llvmpipe, pay for dearly.)
     if (get_local_id(0) == 0)
       for (uint k = 0; k < nb; ++k) {
-        __local float* first = l_part + (k * ITEMS + item) * PARTIALS;
+        __local float* first = l_part + (k * ITEMS + item) * STAGED;
         for (int x = 1; x < ITEMS_X; ++x)
-          for (int q = 0; q < PARTIALS; ++q) first[q] += first[x * PARTIALS + q];
+          for (int q = 0; q < STAGED; ++q) first[q] += first[x * STAGED + q];
       }
     barrier(CLK_LOCAL_MEM_FENCE);
+#endif
+    // Then one serial sum over the TILE_H rows per Gaussian (CPU shape: its 16 work-items).
     for (uint k = (uint)item; k < nb; k += ITEMS) {
       float acc[PARTIALS];
-      for (int q = 0; q < PARTIALS; ++q) acc[q] = 0.f;
-      for (int r = 0; r < TILE_H; ++r)
-        for (int q = 0; q < PARTIALS; ++q) acc[q] += l_part[(k * ITEMS + r * ITEMS_X) * PARTIALS + q];
-#endif
+      sum_staged_rows(l_part + k * ITEMS * STAGED, &B, k, (int)get_group_id(1) * TILE_H, acc);
 #ifdef ATOMIC_ACCUMULATE
       __global float* dst = partials + (size_t)B.g[k] * PARTIALS;  // [n, PARTIALS], zeroed by the host
       for (int q = 0; q < PARTIALS; ++q)

@@ -73,7 +73,7 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
     if (!any(active)) continue;
     for (uint k = 0; k < nb; ++k) {
       const float dy = B.v[k] - fy;
-      if (row_outside_box(&B, k, dy)) continue;
+      if (row_outside_box(&B, k, dy, (float)px0)) continue;
       floatW dx, G, alpha;
       intW ok = active & pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
       if (!any(ok)) continue;
