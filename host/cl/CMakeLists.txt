@@ -2,6 +2,7 @@ add_library(handsplat_cl STATIC
   binary_cache.cpp
   context.cpp
   device.cpp
+  driver_quirks.cpp
   error.cpp
   kernel_source.cpp
   profiler.cpp

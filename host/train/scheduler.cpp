@@ -1,13 +1,18 @@
-// run_single_jobs: threads, optional device fission, and stop propagation. Jobs share nothing mutable
-// but the thread-safe curve log and progress display, and each samples its frames from a counter-based
-// hash, so the result does not depend on the interleaving. Partners: include/handsplat/train/scheduler.hpp.
+// run_single_jobs: threads (at most two at a time on PoCL before 7.0), optional device fission, and
+// stop propagation. Jobs share nothing mutable but the thread-safe curve log and progress display, and
+// each samples its frames from a counter-based hash, so the result does not depend on the interleaving.
+// Partners: include/handsplat/train/scheduler.hpp.
 #include "handsplat/train/scheduler.hpp"
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <exception>
 #include <memory>
+#include <semaphore>
 #include <thread>
+
+#include "handsplat/cl/driver_quirks.hpp"
 
 namespace handsplat::train {
 
@@ -43,6 +48,16 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
                                  : fmt::format("{} {} (sub-device {} of {}, {} CUs)", main.info().id(),
                                                main.info().name, i % sub_contexts.size(), sub_contexts.size(),
                                                context_of(i).info().compute_units));
+  // Where the driver mishandles one kernel launched from more than two threads at once (PoCL before
+  // 7.0, cl/driver_quirks.hpp), at most two jobs run at a time: the results do not depend on the
+  // interleaving, and on such a device (a CPU) the kernels of two jobs already fill it.
+  const int limit = ocl::max_threads_launching_one_kernel(main.info());
+  const size_t slots = limit > 0 ? std::min<size_t>(specs.size(), static_cast<size_t>(limit)) : specs.size();
+  if (cfg.parallel && specs.size() > slots)
+    shared.progress->message(fmt::format(
+        "note: {} (PoCL {}) mishandles a kernel launched from more than {} threads at once; {} jobs run {} at a "
+        "time (host/README.md)",
+        main.info().name, main.info().driver_version, slots, specs.size(), slots));
 
   // A job that fails raises this flag so the others checkpoint and stop instead of running on.
   std::atomic<bool> stop{false};
@@ -73,8 +88,14 @@ SchedulerReport run_single_jobs(ocl::Context& main, const std::vector<AgentSpec>
     }
   };
   if (cfg.parallel) {
+    std::counting_semaphore<> free_slots(static_cast<std::ptrdiff_t>(std::max<size_t>(slots, 1)));
+    auto run_in_slot = [&](size_t i) {
+      free_slots.acquire();
+      run_one(i);  // catches everything, so the slot is always given back
+      free_slots.release();
+    };
     std::vector<std::jthread> threads;  // joined on scope exit, also if starting one of them throws
-    for (size_t i = 0; i < specs.size(); ++i) threads.emplace_back(run_one, i);
+    for (size_t i = 0; i < specs.size(); ++i) threads.emplace_back(run_in_slot, i);
     for (auto& t : threads) t.join();
   } else {
     // After Ctrl-C the remaining jobs still start: each sees the request at iteration 0, saves its

@@ -1,5 +1,5 @@
 // Runtime round trip: axpy against a CPU loop at ragged sizes, empty launches, size validation,
-// profiling, and the device-choice rule.
+// profiling, the device-choice rule, and and the driver-defect rules.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -7,6 +7,7 @@
 
 #include "handsplat/cl/buffer.hpp"
 #include "handsplat/cl/device.hpp"
+#include "handsplat/cl/driver_quirks.hpp"
 #include "support/cl_fixture.hpp"
 
 namespace handsplat::test {
@@ -167,6 +168,26 @@ TEST(DeviceChoice, EnvironmentVariableIsHonoured) {
   ::setenv("HANDSPLAT_DEVICE", "0:0", 1);
   EXPECT_NO_THROW(ocl::select_device(""));
   ::unsetenv("HANDSPLAT_DEVICE");
+}
+
+TEST(DriverQuirks, PoclVersionsBeforeSevenShareKernelBinariesUnsafely) {
+  EXPECT_EQ(ocl::pocl_version("OpenCL 3.0 PoCL 3.1+debian  Linux, None+Asserts, RELOC, LLVM 15.0.6"),
+            std::make_pair(3, 1));
+  EXPECT_EQ(ocl::pocl_version("OpenCL 3.0 PoCL 7.0  Linux"), std::make_pair(7, 0));
+  EXPECT_EQ(ocl::pocl_version("OpenCL 1.1 Mesa 22.3.6"), std::nullopt);
+  ocl::DeviceInfo info;
+  info.type = "CPU";
+  info.platform_version = "OpenCL 3.0 PoCL 3.1+debian  Linux";
+  EXPECT_TRUE(ocl::pocl_shares_kernel_binaries_unsafely(info));
+  EXPECT_EQ(ocl::max_threads_launching_one_kernel(info), 2);
+  info.platform_version = "OpenCL 3.0 PoCL 7.1  Linux";
+  EXPECT_FALSE(ocl::pocl_shares_kernel_binaries_unsafely(info));
+  info.platform_version = "OpenCL 3.0 PoCL 6.0  Linux";
+  info.type = "GPU";
+  EXPECT_FALSE(ocl::pocl_shares_kernel_binaries_unsafely(info));
+  info.platform_version = "OpenCL 1.1 Mesa 22.3.6";
+  info.type = "GPU";
+  EXPECT_EQ(ocl::max_threads_launching_one_kernel(info), 0);
 }
 
 }  // namespace
