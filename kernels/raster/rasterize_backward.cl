@@ -97,6 +97,8 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
   // Only the list prefix some pixel of the tile composited needs work (the forward pass stops at
   // saturation, typically after a small fraction of a tile's list); pairs past it get zero partials.
   __local int l_max[ITEMS];
+  CHECK_LOCAL_LAYOUT(sizeof(B) + sizeof(l_part) + sizeof(l_max),
+                     HANDSPLAT_BACKWARD_LOCAL_WORDS(BATCH, ITEMS, CHANNELS));
   int lane_count[LANES];
   vstoreW(count, 0, lane_count);
   int item_max = 0;

@@ -40,6 +40,7 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
   if (item == 0) l_busy[0] = 0;
   barrier(CLK_LOCAL_MEM_FENCE);
 #endif
+  CHECK_LOCAL_LAYOUT(sizeof(B) + sizeof(l_busy), HANDSPLAT_FORWARD_LOCAL_WORDS(BATCH, ITEMS_X, ITEMS, CHANNELS));
   const float fy = (float)py + 0.5f;
   const floatW fxw = (floatW)((float)px0) + LANE_OFFSETS;
   const uint start = ranges[tile * 2 + 0], end = ranges[tile * 2 + 1];

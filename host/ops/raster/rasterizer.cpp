@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "handsplat/ops/raster/composite_layout.h"
 #include "handsplat/render_contract.h"
 
 namespace handsplat::ops {
@@ -50,16 +51,13 @@ bool same_mode(const raster::ColorMode& a, const raster::ColorMode& b) {
          a.output_channels() == b.output_channels();
 }
 
-// Local memory the compositing kernels declare, in bytes: the staged Batch of
-// kernels/raster/composite_common.clh (8 floats, CHANNELS colours and 2 indices per Gaussian) and a
-// flag per work-item (two in all in the GPU shape), plus, in the backward pass, one partial per
-// (Gaussian of the batch, work-item, value) and a count per work-item.
-size_t batch_bytes(int batch, int channels) { return 4 * static_cast<size_t>(batch) * (10 + channels); }
-size_t forward_local_bytes(int batch, size_t items, int channels) {
-  return batch_bytes(batch, channels) + 4 * std::max<size_t>(items, 2);
+// Local memory the compositing kernels declare, in bytes, as composite_layout.h lays it out (each
+// kernel's build checks its __local objects against the same macros).
+size_t forward_local_bytes(size_t batch, size_t items_x, size_t items, size_t channels) {
+  return 4 * HANDSPLAT_FORWARD_LOCAL_WORDS(batch, items_x, items, channels);
 }
-size_t backward_local_bytes(int batch, size_t items, int channels) {
-  return batch_bytes(batch, channels) + 4 * static_cast<size_t>(batch) * items * (7 + channels) + 4 * items;
+size_t backward_local_bytes(size_t batch, size_t items, size_t channels) {
+  return 4 * HANDSPLAT_BACKWARD_LOCAL_WORDS(batch, items, channels);
 }
 
 // Halves `batch` until `need(batch)` fits in the device's local memory; 0 when not even one does.
@@ -185,8 +183,10 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
                                            bool backward) {
   const auto& info = ctx_.info();
   const int C = shape.color.output_channels();
-  const size_t items = static_cast<size_t>(items_x(shape)) * static_cast<size_t>(shape.tile_height);
-  auto need = [&](int b) { return backward ? backward_local_bytes(b, items, C) : forward_local_bytes(b, items, C); };
+  const size_t across = static_cast<size_t>(items_x(shape)), items = across * static_cast<size_t>(shape.tile_height);
+  auto need = [&](int b) {
+    return backward ? backward_local_bytes(b, items, C) : forward_local_bytes(b, across, items, C);
+  };
   // The estimate picks the first batch to try; the driver's CL_KERNEL_LOCAL_MEM_SIZE, which may
   // add its own, has the last word.
   int batch = fitting_batch(shape.batch, info.local_mem_bytes, need);
@@ -357,7 +357,7 @@ void Rasterizer::backward(ocl::Queue& q, const DeviceGaussians& g, RasterFrame& 
   ensure_backward_kernels();
   const size_t n = g.count;
   const int C = f.channels;
-  const size_t partials_per_pair = static_cast<size_t>(7 + C);
+  const size_t partials_per_pair = HANDSPLAT_PARTIALS(static_cast<size_t>(C));
   f.summed.resize(ctx_, n * partials_per_pair);
   if (options_.deterministic) {
     f.partials.resize(ctx_, f.pairs * partials_per_pair);

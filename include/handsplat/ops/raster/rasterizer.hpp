@@ -79,8 +79,8 @@ struct RasterFrame {
   ocl::DeviceBuffer<cl_uint> tiles_touched, depth_keys, order, scratch_a, scratch_b, counts_sorted, offsets;
   ocl::DeviceBuffer<cl_uint> gauss_offset, pair_keys, pair_vals, pair_gaussian, pair_scratch_k, pair_scratch_v;
   ocl::DeviceBuffer<cl_uint> ranges, total, bad_counter;
-  ocl::DeviceBuffer<float> partials;  // [pairs, 7 + C], written by backward
-  ocl::DeviceBuffer<float> summed;    // [n, 7 + C], partials summed per Gaussian
+  ocl::DeviceBuffer<float> partials;  // [pairs, HANDSPLAT_PARTIALS(C)], written by backward
+  ocl::DeviceBuffer<float> summed;    // [n, HANDSPLAT_PARTIALS(C)], partials summed per Gaussian
 };
 
 // Host copies of a frame's outputs, planar like the device buffers.
