@@ -149,8 +149,8 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       }
       v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
-      // The cap binds where o·G > 0.99: α is constant there.
-      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & MASK((floatW)(B.o[k]) * G < (floatW)(HANDSPLAT_ALPHA_MAX)));
+      // No gradient where the cap binds: α is constant there.
+      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & below_alpha_cap(&B, k, G));
       const floatW v_power = v_alpha_px * (floatW)(B.o[k]) * G;
       out[PARTIAL_OPACITY] = lane_sumW(v_alpha_px * G);
       out[PARTIAL_DEPTH] = lane_sumW(w * dD);
