@@ -12,11 +12,14 @@
 #include "handsplat/models/hand_model.hpp"
 #include "models/hand_test_util.hpp"
 #include "support/error_of.hpp"
+#include "support/finite_diff.hpp"
 #include "support/temp_dir.hpp"
 
 namespace {
 
+using handsplat::test::central_difference;
 using handsplat::test::error_of;
+using handsplat::test::numeric_jacobian;
 
 using namespace handsplat::models;
 using handsplat::test::procedural_hand;
@@ -45,10 +48,9 @@ TEST(Rodrigues, JacobianMatchesCentralDifferences) {
   for (double scale : {1.0, 0.02, 5e-3, 1e-7, 0.0}) {
     const Eigen::Vector3d r = scale * Eigen::Vector3d(u(rng), u(rng), u(rng));
     const auto jac = rodrigues_jacobian(r);
+    Eigen::Vector3d x = r;
     for (int i = 0; i < 3; ++i) {
-      const double h = 1e-6;
-      const Eigen::Vector3d e = h * Eigen::Vector3d::Unit(i);
-      const Eigen::Matrix3d fd = (rodrigues(r + e) - rodrigues(r - e)) / (2 * h);
+      const Eigen::Matrix3d fd = central_difference([&] { return rodrigues(x); }, x[i], 1e-6);
       EXPECT_LT((jac[i] - fd).cwiseAbs().maxCoeff(), 1e-8) << "scale " << scale << " component " << i;
     }
   }
@@ -163,33 +165,32 @@ void check_jacobians(const HandModel& m, const HandParams& p, const std::string&
   ASSERT_EQ(out.vertices, plain.vertices);
   ASSERT_EQ(jac.vertices.rows(), 3 * m.num_vertices());
   ASSERT_TRUE(jac.joints21.allFinite() && jac.transforms.allFinite() && jac.vertices.allFinite());
-  const double h = 1e-6;
   constexpr double kTol = 2e-7;  // central-difference truncation (h² · third derivative) plus rounding
-  const Eigen::Matrix<double, kNumParams, 1> x = p.to_vector();
+  // Every output in the analytic Jacobians' row order (all three are row-major): joints21, the
+  // transforms, the vertices.
+  const int J = 3 * kNumJoints21, T = 12 * kNumJoints, V = 3 * m.num_vertices();
+  auto outputs = [&](const Eigen::Matrix<double, kNumParams, 1>& x) {
+    const HandOutput o = m.forward(HandParams::from_vector(x));
+    Eigen::VectorXd all(J + T + V);
+    all << Eigen::Map<const Eigen::VectorXd>(o.joints21.data(), J),
+        Eigen::Map<const Eigen::VectorXd>(o.transforms.data(), T),
+        Eigen::Map<const Eigen::VectorXd>(o.vertices.data(), V);
+    return all;
+  };
+  const Eigen::MatrixXd fd = numeric_jacobian(outputs, p.to_vector(), 1e-6);
   for (int q = 0; q < kNumParams; ++q) {
-    Eigen::Matrix<double, kNumParams, 1> xp = x, xm = x;
-    xp(q) += h;
-    xm(q) -= h;
-    const HandOutput op = m.forward(HandParams::from_vector(xp));
-    const HandOutput om = m.forward(HandParams::from_vector(xm));
     for (int j = 0; j < kNumJoints21; ++j)
-      for (int c = 0; c < 3; ++c) {
-        const double fd = (op.joints21(j, c) - om.joints21(j, c)) / (2 * h);
-        ASSERT_NEAR(jac.joints21(3 * j + c, q), fd, kTol)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_NEAR(jac.joints21(3 * j + c, q), fd(3 * j + c, q), kTol)
             << what << ": d joints21[" << kJointNames[j] << "][" << c << "] / d param " << q;
-      }
     for (int k = 0; k < kNumJoints; ++k)
-      for (int e = 0; e < 12; ++e) {
-        const double fd = (op.transforms(k, e) - om.transforms(k, e)) / (2 * h);
-        ASSERT_NEAR(jac.transforms(12 * k + e, q), fd, kTol)
+      for (int e = 0; e < 12; ++e)
+        ASSERT_NEAR(jac.transforms(12 * k + e, q), fd(J + 12 * k + e, q), kTol)
             << what << ": d A_" << k << "[" << e << "] / d param " << q;
-      }
     for (int v = 0; v < m.num_vertices(); ++v)
-      for (int c = 0; c < 3; ++c) {
-        const double fd = (op.vertices(v, c) - om.vertices(v, c)) / (2 * h);
-        ASSERT_NEAR(jac.vertices(3 * v + c, q), fd, kTol)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_NEAR(jac.vertices(3 * v + c, q), fd(J + T + 3 * v + c, q), kTol)
             << what << ": d vertex " << v << "[" << c << "] / d param " << q;
-      }
   }
 }
 

@@ -281,16 +281,7 @@ void run_tiny(ocl::Context& ctx_, ocl::Queue& queue_, bool geometry) {
     return dotd(t.vm, o.means) + dotd(t.vq, o.quats) + dotd(t.vc, o.colors) + dotd(t.vs, o.scales);
   };
   const Params want_grad = reference_grads(t, p);
-  const double h = 1e-6;
-  auto fd_of = [&](double& x) {
-    const double x0 = x;
-    x = x0 + h;
-    const double fp = loss(p);
-    x = x0 - h;
-    const double fm = loss(p);
-    x = x0;
-    return (fp - fm) / (2 * h);
-  };
+  auto fd_of = [&](double& x) { return central_difference([&] { return loss(p); }, x, 1e-6); };
   // The kernels' gradient against the references' vjps, and those against central differences.
   auto compare = [&](double got, double ref_grad, double& x, const std::string& what) {
     EXPECT_TRUE(std::isfinite(got)) << what;

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "handsplat/ops/loss/contact_loss.hpp"
+#include "support/finite_diff.hpp"
 
 namespace handsplat::ops {
 namespace {
@@ -47,10 +48,7 @@ TEST(LossContact, TranslationGradientMatchesFiniteDifferences) {
                                                              : r.right_transl;
     for (size_t t = 0; t < 3; ++t)
       for (int a = 0; a < 3; ++a) {
-        auto p = in, m = in;
-        (p.*field)[t][a] += h;
-        (m.*field)[t][a] -= h;
-        const double fd = (contact_loss(p).value - contact_loss(m).value) / (2 * h);
+        const double fd = test::central_difference([&] { return contact_loss(in).value; }, (in.*field)[t][a], h);
         EXPECT_NEAR(grad[t][a], fd, 1e-7) << "frame " << t << " axis " << a;
       }
   }
@@ -115,12 +113,9 @@ TEST(LossContact, WristToBoxCentreValueAndGradients) {
   EXPECT_NEAR(r.value, want, 1e-12);
   const double h = 1e-6;
   for (int t = 0; t < 2; ++t)
-    for (int a = 0; a < 3; ++a) {
-      auto p = in, m = in;
-      p.left_wrist[t][a] += h;
-      m.left_wrist[t][a] -= h;
-      EXPECT_NEAR(r.left_wrist[t][a], (contact_loss(p, opt).value - contact_loss(m, opt).value) / (2 * h), 1e-7);
-    }
+    for (int a = 0; a < 3; ++a)
+      EXPECT_NEAR(r.left_wrist[t][a],
+                  test::central_difference([&] { return contact_loss(in, opt).value; }, in.left_wrist[t][a], h), 1e-7);
   // Point gradients: finite differences in float positions (step 1e-3). The loss is quadratic in the
   // box centre, which is linear in the extreme points while the step leaves the same point extreme,
   // so the difference is exact but for rounding (the float steps are divided out exactly): 7e-9

@@ -20,6 +20,7 @@
 #include "handsplat/ops/loss/penetration_loss.hpp"
 #include "handsplat/ops/loss/sdf_grid.hpp"
 #include "handsplat/ops/loss/surface_contact_loss.hpp"
+#include "support/finite_diff.hpp"
 #include "support/source_dir.hpp"
 #include "support/temp_dir.hpp"
 
@@ -258,10 +259,9 @@ TEST(SdfGrid, SampleGradientMatchesFiniteDifferences) {
   for (int n = 0; n < 300; ++n) {
     const Vec3 p = cell_interior_point(g, rng);
     const SdfSample s = g.sample(p);
+    Vec3 x = p;
     for (int a = 0; a < 3; ++a) {
-      Vec3 hi = p, lo = p;
-      hi[a] += step, lo[a] -= step;
-      const double fd = (g.sample(hi).distance - g.sample(lo).distance) / (2 * step);
+      const double fd = test::central_difference([&] { return g.sample(x).distance; }, x[a], step);
       ASSERT_NEAR(s.gradient[a], fd, 1e-6) << "axis " << a << " at (" << p.transpose() << ")";
     }
   }
@@ -270,12 +270,10 @@ TEST(SdfGrid, SampleGradientMatchesFiniteDifferences) {
   for (const Vec3& p : {far_lo, Vec3(0.5, 0.001, 0.0013), Vec3(0.0012, -0.3, 0.0017)}) {
     const SdfSample s = g.sample(p);
     EXPECT_GT(s.distance, 0);
-    for (int a = 0; a < 3; ++a) {
-      Vec3 hi = p, lo = p;
-      hi[a] += step, lo[a] -= step;
-      EXPECT_NEAR(s.gradient[a], (g.sample(hi).distance - g.sample(lo).distance) / (2 * step), 1e-6)
+    Vec3 x = p;
+    for (int a = 0; a < 3; ++a)
+      EXPECT_NEAR(s.gradient[a], test::central_difference([&] { return g.sample(x).distance; }, x[a], step), 1e-6)
           << "axis " << a << " at (" << p.transpose() << ")";
-    }
   }
   EXPECT_DOUBLE_EQ(g.sample({5, 0, 0}).gradient[0], 1.0);  // beyond the +x face it grows with x
 }

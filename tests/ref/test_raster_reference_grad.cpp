@@ -15,6 +15,7 @@
 #include "handsplat/ref/raster/rasterize.hpp"
 #include "handsplat/ref/raster/spherical_harmonics.hpp"
 #include "handsplat/render_contract.h"
+#include "support/finite_diff.hpp"
 
 namespace handsplat::ref {
 namespace {
@@ -216,12 +217,7 @@ double compare_group(const char* name, std::vector<double> GaussiansD::*field, c
   GaussiansD g = s.g;
   for (size_t k = 0; k < base.size() && k < analytic.size(); ++k) {
     const double h = kStep * std::max(1.0, std::abs(base[k]));
-    (g.*field)[k] = base[k] + h;
-    const double lp = f(g);
-    (g.*field)[k] = base[k] - h;
-    const double lm = f(g);
-    (g.*field)[k] = base[k];
-    const double fd = (lp - lm) / (2 * h), an = analytic[k];
+    const double fd = test::central_difference([&] { return f(g); }, (g.*field)[k], h), an = analytic[k];
     EXPECT_TRUE(std::isfinite(an)) << name << "[" << k << "] is " << an;
     const double tol = kAtol + kRtol * std::abs(fd);
     worst = std::max(worst, std::abs(fd - an) / tol);

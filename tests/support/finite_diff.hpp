@@ -1,33 +1,56 @@
-// Central finite differences for the gradient checks: the numerical gradient of a scalar function of
-// a vector, and its comparison with an analytic gradient entry by entry, |got − fd| <= atol + rtol·|fd|,
-// reporting the first few mismatches by name and index. The step and bounds stay with each caller,
-// beside the reason for them (truncation h²·f''' against rounding ε·|f|/h).
+// Central finite differences for the gradient checks: one difference along an input that a function
+// reads in place, the numerical gradient of a scalar function of a vector and the Jacobian of a
+// vector function of an Eigen vector, and the comparison of a gradient with them entry by entry,
+// |got − fd| <= atol + rtol·|fd|, reporting the first few mismatches by name and index. The step and
+// bounds stay with each caller, beside the reason for them (truncation h²·f''' against rounding ε·|f|/h).
 #pragma once
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
 #include <cmath>
 #include <functional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace handsplat::test {
 
+// (f() − f()) / 2h, evaluated with x moved to x + h and then to x − h, and x restored: a central
+// difference along one input that f reads where it lies (an entry of a vector, a field of a
+// struct). f returns a double or an Eigen matrix by value (not an expression of temporaries).
+template <class Fn>
+auto central_difference(const Fn& f, double& x, double h) {
+  using Result = std::decay_t<decltype(f())>;
+  const double keep = x;
+  x = keep + h;
+  const Result fp = f();
+  x = keep - h;
+  const Result fm = f();
+  x = keep;
+  return Result((fp - fm) / (2 * h));
+}
+
 using ScalarFn = std::function<double(const std::vector<double>&)>;
 
-// (f(x + h e_i) − f(x − h e_i)) / 2h for every i; x is restored entry by entry.
+// (f(x + h e_i) − f(x − h e_i)) / 2h for every i.
 inline std::vector<double> numeric_gradient(const ScalarFn& f, std::vector<double> x, double h) {
   std::vector<double> g(x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double keep = x[i];
-    x[i] = keep + h;
-    const double fp = f(x);
-    x[i] = keep - h;
-    const double fm = f(x);
-    x[i] = keep;
-    g[i] = (fp - fm) / (2 * h);
-  }
+  for (size_t i = 0; i < x.size(); ++i) g[i] = central_difference([&] { return f(x); }, x[i], h);
   return g;
+}
+
+// The Jacobian of f (an Eigen vector of inputs to an Eigen vector of outputs) by central
+// differences: column i is (f(x + h e_i) − f(x − h e_i)) / 2h.
+template <class Fn, class Vector>
+Eigen::MatrixXd numeric_jacobian(const Fn& f, Vector x, double h) {
+  Eigen::MatrixXd jacobian;
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    const Eigen::VectorXd column = central_difference([&] { return Eigen::VectorXd(f(x)); }, x[i], h);
+    if (i == 0) jacobian.resize(column.size(), x.size());
+    jacobian.col(i) = column;
+  }
+  return jacobian;
 }
 
 struct FdBound {

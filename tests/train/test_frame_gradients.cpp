@@ -10,6 +10,7 @@
 #include "handsplat/train/agent_model.hpp"
 #include "handsplat/train/scene.hpp"
 #include "support/cl_fixture.hpp"
+#include "support/finite_diff.hpp"
 #include "support/source_dir.hpp"
 
 namespace handsplat::test {
@@ -85,13 +86,7 @@ void check_frame_gradient(train::AgentModel& m, double tol) {
     return s;
   };
   for (int i = 0; i < m.track.width; ++i) {
-    const double x = m.track.values[i], h = 1e-6;
-    m.track.values[i] = x + h;
-    const double lp = loss();
-    m.track.values[i] = x - h;
-    const double lm = loss();
-    m.track.values[i] = x;
-    const double fd = (lp - lm) / (2 * h);
+    const double fd = central_difference(loss, m.track.values[i], 1e-6);
     EXPECT_NEAR(g[i], fd, tol * (1 + std::abs(fd))) << m.name() << " parameter " << i;
   }
 }
@@ -150,16 +145,10 @@ TEST_F(FrameGradients, TranslationShortcutEqualsTheFullBackward) {
   for (int c = 0; c < 3; ++c)
     EXPECT_NEAR(shortcut[c], full[models::kGammaOffset + c], 1e-4 * shortcut.norm()) << "axis " << c;
   // And both against the rendered loss (float renders: a loose bound).
-  for (int c = 0; c < 3; ++c) {
-    double& x = hand.track.values[models::kGammaOffset + c];
-    const double x0 = x, h = 2e-4;
-    x = x0 + h;
-    const double lp = loss();
-    x = x0 - h;
-    const double lm = loss();
-    x = x0;
-    EXPECT_NEAR(shortcut[c], (lp - lm) / (2 * h), 0.05 * shortcut.norm()) << "axis " << c;
-  }
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(shortcut[c], central_difference(loss, hand.track.values[models::kGammaOffset + c], 2e-4),
+                0.05 * shortcut.norm())
+        << "axis " << c;
 }
 
 }  // namespace

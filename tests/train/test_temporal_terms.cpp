@@ -6,6 +6,7 @@
 #include <random>
 
 #include "handsplat/train/temporal_terms.hpp"
+#include "support/finite_diff.hpp"
 #include "support/source_dir.hpp"
 
 namespace handsplat::test {
@@ -82,11 +83,9 @@ TEST(TemporalTerms, GradientMatchesFiniteDifferences) {
     train::temporal_terms(track, T, t, j, jac, init, w, grad);
     constexpr double kStep = 1e-6;
     // Random data keeps every difference far from 0 relative to the step, so the L1 terms are smooth here.
+    auto x = track;
     for (size_t i = 0; i < track.size(); ++i) {
-      auto plus = track, minus = track;
-      plus[i] += kStep;
-      minus[i] -= kStep;
-      const double fd = (total(plus, T, t, init, w) - total(minus, T, t, init, w)) / (2 * kStep);
+      const double fd = central_difference([&] { return total(x, T, t, init, w); }, x[i], kStep);
       ASSERT_NEAR(grad[i], fd, 1e-6 + 1e-5 * std::abs(fd)) << "frame " << t << " parameter " << i;
     }
   }
