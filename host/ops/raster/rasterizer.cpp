@@ -271,7 +271,7 @@ void Rasterizer::forward(ocl::Queue& q, const DeviceGaussians& g, const raster::
   f.depth.resize(ctx_, pixels);
   f.final_T.resize(ctx_, pixels);
   f.final_count.resize(ctx_, pixels);
-  f.camera.resize(ctx_, 22);
+  f.camera.resize(ctx_, HANDSPLAT_CAM_FLOATS);
   f.camera.write(q, camera_block(camera));
   f.background.resize(ctx_, C);
   f.background.write(q, background);

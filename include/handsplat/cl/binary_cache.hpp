@@ -38,10 +38,12 @@ class BinaryCache {
   // The identity an entry records: which device, driver and platform built it.
   static std::string identity(std::string_view device, std::string_view driver, std::string_view platform);
 
-  // nullopt when absent, corrupt, or written for another identity (*foreign set); such a file is deleted.
+  // The program binary's bytes; nullopt when absent, corrupt, or written for another identity (*foreign
+  // set); such a file is deleted.
   std::optional<std::vector<unsigned char>> load(const std::string& key, std::string_view identity,
                                                  bool* foreign = nullptr) const;
-  // Atomic: written to a temporary file, then renamed. Failures are silent (a cache is optional).
+  // binary: the program binary's bytes (CL_PROGRAM_BINARIES of one device). Atomic: written to a
+  // temporary file, then renamed. Failures are silent (a cache is optional).
   void store(const std::string& key, std::string_view identity, const std::vector<unsigned char>& binary) const;
   void remove(const std::string& key) const;
   std::filesystem::path path_of(const std::string& key) const { return dir_ / (key + ".clbin"); }

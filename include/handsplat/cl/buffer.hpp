@@ -48,6 +48,7 @@ class DeviceBuffer {
   DeviceBuffer(const Context& ctx, size_t count, cl_mem_flags flags = CL_MEM_READ_WRITE) {
     allocate(ctx, count, flags);
   }
+  // A buffer of host.size() elements holding host ([count] copied in, blocking).
   DeviceBuffer(const Context& ctx, Queue& q, std::span<const T> host, cl_mem_flags flags = CL_MEM_READ_WRITE) {
     allocate(ctx, host.size(), flags);
     write(q, host);
@@ -68,6 +69,7 @@ class DeviceBuffer {
   const cl::Buffer& get() const { return buffer_; }
   operator const cl::Buffer&() const { return buffer_; }  // so a DeviceBuffer can be a kernel argument
 
+  // host ([k] elements) into elements [offset, offset + k), blocking; throws std::length_error past size().
   void write(Queue& q, std::span<const T> host, size_t offset = 0) {
     if (offset + host.size() > size_)
       throw std::length_error(
@@ -77,7 +79,7 @@ class DeviceBuffer {
       q.get().enqueueWriteBuffer(buffer_, CL_TRUE, offset * sizeof(T), host.size() * sizeof(T), host.data());
     });
   }
-  std::vector<T> read(Queue& q) const {
+  std::vector<T> read(Queue& q) const {  // [size()], blocking
     std::vector<T> out(size_);
     if (size_) guarded([&] { q.get().enqueueReadBuffer(buffer_, CL_TRUE, 0, bytes(), out.data()); });
     return out;
@@ -107,8 +109,8 @@ class DeviceBuffer {
       }
     }
   }
-  cl::Buffer buffer_;
-  size_t size_ = 0;
+  cl::Buffer buffer_;  // [capacity_] elements of T (at least one: OpenCL has no empty buffers)
+  size_t size_ = 0;    // elements in use, <= capacity_
   size_t capacity_ = 0;
   bool keep_released_ = false;
 };

@@ -62,7 +62,7 @@ class Context {
   cl::Context context_;
   std::optional<std::filesystem::path> cache_dir_;
   mutable std::mutex mutex_;
-  std::map<std::string, cl::Program> programs_;
+  std::map<std::string, cl::Program> programs_;  // by "<file or name>\x1f<options>"
   ProgramStats stats_;
 };
 

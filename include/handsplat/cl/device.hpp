@@ -30,7 +30,7 @@ struct DeviceInfo {
   size_t max_work_group_size = 0;
   cl_uint preferred_float_vector_width = 0;
   cl_uint max_sub_devices = 0;
-  std::vector<std::string> extensions;
+  std::vector<std::string> extensions;  // CL_DEVICE_EXTENSIONS, one name per entry
 
   bool has_extension(const std::string& ext) const;
   // Float atomics that the rasterizer can use for gradient accumulation instead of CAS loops.
@@ -44,7 +44,8 @@ struct DeviceHandle {
   DeviceInfo info;
 };
 
-// Every device of every platform; empty (not an error) when no ICD is installed.
+// Every device of every platform, platform by platform in index order; empty (not an error) when no
+// ICD is installed.
 std::vector<DeviceHandle> list_devices();
 
 // spec empty: HANDSPLAT_DEVICE if set, else the default rule. Throws std::runtime_error listing the

@@ -31,8 +31,8 @@ class Profiler {
  private:
   void drain_locked();
   std::mutex mutex_;
-  std::vector<std::pair<std::string, cl::Event>> pending_;
-  std::map<std::string, KernelTiming> totals_;
+  std::vector<std::pair<std::string, cl::Event>> pending_;  // (kernel name, launch event) not yet collected
+  std::map<std::string, KernelTiming> totals_;              // by kernel name
 };
 
 }  // namespace handsplat::ocl

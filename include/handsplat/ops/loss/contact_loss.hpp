@@ -23,17 +23,17 @@ struct ContactOptions {
 // One entry per frame of the batch. kTranslation reads the *_transl fields, kWristToBoxCentre the
 // wrists and object_points ([n, 3] per frame, n >= 1).
 struct ContactInput {
-  std::vector<Eigen::Vector3d> object_transl, left_transl, right_transl;
-  std::vector<Eigen::Vector3d> left_wrist, right_wrist;
-  std::vector<std::vector<float>> object_points;
+  std::vector<Eigen::Vector3d> object_transl, left_transl, right_transl;  // [T] Γ_o, Γ_l, Γ_r per frame
+  std::vector<Eigen::Vector3d> left_wrist, right_wrist;                   // [T] J_l, J_r per frame
+  std::vector<std::vector<float>> object_points;                          // [T][n, 3] the object's Gaussians
 };
 
 struct ContactResult {
   double value = 0.0;  // weighted (λ8 included)
   // d value / d input, same shapes as the fields read (the others stay empty).
-  std::vector<Eigen::Vector3d> object_transl, left_transl, right_transl;
-  std::vector<Eigen::Vector3d> left_wrist, right_wrist, box_centre;
-  std::vector<std::vector<float>> object_points;
+  std::vector<Eigen::Vector3d> object_transl, left_transl, right_transl;  // [T]
+  std::vector<Eigen::Vector3d> left_wrist, right_wrist, box_centre;       // [T] (box_centre: d value / d c)
+  std::vector<std::vector<float>> object_points;                          // [T][n, 3]
 };
 
 // Throws std::invalid_argument naming the field when frame counts differ or points are malformed.

@@ -25,7 +25,9 @@ class GaussianReg {
   ocl::Context& ctx_;
   DeviceSum sum_;
   ocl::Kernel channel_sums_, abs_sums_, color_grad_, axpy_;
-  ocl::DeviceBuffer<float> partials_, mean_, mean_sign_;
+  ocl::DeviceBuffer<float> partials_;   // [chunks, C] channel sums, then [chunks, C, 2] |c − c̄| and sign sums
+  ocl::DeviceBuffer<float> mean_;       // [C] c̄
+  ocl::DeviceBuffer<float> mean_sign_;  // [C] mean over the Gaussians of sign(c − c̄)
 };
 
 }  // namespace handsplat::ops

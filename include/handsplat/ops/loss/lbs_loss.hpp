@@ -26,7 +26,7 @@ class LbsLoss {
   ocl::Context& ctx_;
   DeviceSum sum_;
   ocl::Kernel loss_;
-  ocl::DeviceBuffer<float> sq_;
+  ocl::DeviceBuffer<float> sq_;  // [n] Σ_k (w − t)² per Gaussian, summed by sum_
 };
 
 struct LbsTargetOptions {

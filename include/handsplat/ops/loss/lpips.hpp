@@ -37,12 +37,13 @@ class Lpips {
   static double trunk_flops(const vgg::VggConfig& config, int h, int w);
 
  private:
-  struct Block {
+  struct Block {  // one VGG block at h x w; c channels out of its last conv
     int h = 0, w = 0, c = 0;
-    std::vector<ocl::DeviceBuffer<float>> outs;  // ReLU outputs of the prediction, one per conv
-    ocl::DeviceBuffer<float> pooled;             // pool output (input of the block) of the prediction
-    ocl::DeviceBuffer<float> target_tap;         // the target's last ReLU output
-    ocl::DeviceBuffer<float> lin, partial;
+    std::vector<ocl::DeviceBuffer<float>> outs;  // per conv [c_conv, h, w]: ReLU outputs of the prediction
+    ocl::DeviceBuffer<float> pooled;             // [c_in, h, w] pool output (input of the block) of the prediction
+    ocl::DeviceBuffer<float> target_tap;         // [c, h, w] the target's last ReLU output
+    ocl::DeviceBuffer<float> lin;                // [c] the LPIPS linear layer's weights
+    ocl::DeviceBuffer<float> partial;            // [groups] the block's distance, per work-group
   };
   // Runs the trunk on an image already mapped by the scaling layer; tap l ends in taps(l).
   void trunk(ocl::Queue& q, const ocl::DeviceBuffer<float>& scaled, bool for_target);
@@ -55,8 +56,10 @@ class Lpips {
   std::vector<Block> blocks_;
   int h_ = -1, w_ = -1, live_blocks_ = 0;  // blocks with at least one pixel
   bool target_set_ = false, forward_done_ = false;
-  ocl::DeviceBuffer<float> fwd_scale_, fwd_shift_, bwd_scale_, zero3_;
-  ocl::DeviceBuffer<float> scaled_, scratch_a_, scratch_b_, grad_a_, grad_b_;
+  ocl::DeviceBuffer<float> fwd_scale_, fwd_shift_, bwd_scale_, zero3_;  // [3] the scaling layer, per channel
+  ocl::DeviceBuffer<float> scaled_;                                     // [3, h, w] the scaled input image
+  ocl::DeviceBuffer<float> scratch_a_, scratch_b_;  // [c, h, w] of any block: the target's activations in turn
+  ocl::DeviceBuffer<float> grad_a_, grad_b_;        // [c, h, w] of any block: the backward pass's gradients in turn
   ocl::Kernel layer_fwd_, layer_bwd_;
   std::vector<double> layer_losses_;
 };

@@ -66,7 +66,7 @@ class MaskLoss {
   MaskLossOptions options_;
   DeviceSum sum_;
   ocl::Kernel loss_, union_, composite_, composite_vjp_;
-  ocl::DeviceBuffer<float> terms_;
+  ocl::DeviceBuffer<float> terms_;  // [2, C, H, W] per-entry in-mask and background terms, summed by sum_
 };
 
 }  // namespace handsplat::ops

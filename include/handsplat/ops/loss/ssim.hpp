@@ -32,7 +32,11 @@ class SsimLoss {
   SsimOptions options_;
   DeviceSum sum_;
   ocl::Kernel products_, blur_h_, blur_v_, map_, grad_;
-  ocl::DeviceBuffer<float> window_, stack_, tmp_, val_, coef_;
+  ocl::DeviceBuffer<float> window_;  // [11] normalised Gaussian taps
+  ocl::DeviceBuffer<float> stack_;   // [5, C, H, W] x, y, x², y², xy, then their window means
+  ocl::DeviceBuffer<float> tmp_;     // [5, C, H, W] the separable blur's horizontal pass
+  ocl::DeviceBuffer<float> val_;     // [C, H, W] m · SSIM per pixel, summed by sum_
+  ocl::DeviceBuffer<float> coef_;    // [3, C, H, W] the gradient's coefficients a, b, c (blurred in place)
 };
 
 }  // namespace handsplat::ops

@@ -45,13 +45,18 @@ struct RasterOptions {
 // Gaussians resident on the device (activated values, the layout of raster::Gaussians).
 struct DeviceGaussians {
   raster::ColorMode color_mode;
-  size_t count = 0;
-  ocl::DeviceBuffer<float> means, quats, scales, opacities, colors;
+  size_t count = 0;                    // n
+  ocl::DeviceBuffer<float> means;      // [n, 3]
+  ocl::DeviceBuffer<float> quats;      // [n, 4] (w, x, y, z)
+  ocl::DeviceBuffer<float> scales;     // [n, 3]
+  ocl::DeviceBuffer<float> opacities;  // [n]
+  ocl::DeviceBuffer<float> colors;     // [n, color_mode.floats_per_gaussian()]
 
   void upload(const ocl::Context& ctx, ocl::Queue& q, const raster::Gaussians& g);
   raster::Gaussians download(ocl::Queue& q) const;
 };
 
+// dL/d each field of DeviceGaussians, in its shape ([n, 3], [n, 4], [n, 3], [n], [n, colour floats]).
 struct DeviceGaussianGrads {
   ocl::DeviceBuffer<float> means, quats, scales, opacities, colors;
   raster::GaussianGrads download(ocl::Queue& q) const;
@@ -70,24 +75,39 @@ struct RasterFrame {
   size_t bad_inputs = 0;  // Gaussians with non-finite fields (culled; forward throws when > 0)
   size_t pairs = 0;       // (tile, Gaussian) pairs after binning
 
-  // State kept for backward.
+  // State kept for backward: n Gaussians, tiles = tiles_x·tiles_y, pairs as above.
   int tiles_x = 0, tiles_y = 0;
-  ocl::DeviceBuffer<float> final_T;        // [H, W]
-  ocl::DeviceBuffer<cl_uint> final_count;  // [H, W]
-  ocl::DeviceBuffer<float> xy, conic, depths, radius, rgb, background, camera;
-  ocl::DeviceBuffer<cl_int> tile_rect;
-  ocl::DeviceBuffer<cl_uint> tiles_touched, depth_keys, order, scratch_a, scratch_b, counts_sorted, offsets;
-  ocl::DeviceBuffer<cl_uint> gauss_offset, pair_keys, pair_vals, pair_gaussian, pair_scratch_k, pair_scratch_v;
-  ocl::DeviceBuffer<cl_uint> ranges, total, bad_counter;
-  ocl::DeviceBuffer<float> partials;  // [pairs, HANDSPLAT_PARTIALS(C)], written by backward
-  ocl::DeviceBuffer<float> summed;    // [n, HANDSPLAT_PARTIALS(C)], partials summed per Gaussian
+  ocl::DeviceBuffer<float> final_T;                           // [H, W] final transmittance
+  ocl::DeviceBuffer<cl_uint> final_count;                     // [H, W] list positions walked
+  ocl::DeviceBuffer<float> xy;                                // [n, 2] projected centre (u, v), pixels
+  ocl::DeviceBuffer<float> conic;                             // [n, 3] Σ₂⁻¹ (00, 01, 11)
+  ocl::DeviceBuffer<float> depths;                            // [n] camera-space z
+  ocl::DeviceBuffer<float> radius;                            // [n, 2] pixel box half-widths (x, y)
+  ocl::DeviceBuffer<float> rgb;                               // [n, C] colour (SH evaluated)
+  ocl::DeviceBuffer<float> background;                        // [C]
+  ocl::DeviceBuffer<float> camera;                            // [HANDSPLAT_CAM_FLOATS] the camera block (camera_block)
+  ocl::DeviceBuffer<cl_int> tile_rect;                        // [n, 4] tiles [x0, x1) x [y0, y1)
+  ocl::DeviceBuffer<cl_uint> tiles_touched;                   // [n] tiles per Gaussian, 0 when culled
+  ocl::DeviceBuffer<cl_uint> depth_keys, order;               // [n] sort keys by depth, Gaussians in depth order
+  ocl::DeviceBuffer<cl_uint> scratch_a, scratch_b;            // [n] the depth sort's ping-pong buffers
+  ocl::DeviceBuffer<cl_uint> counts_sorted, offsets;          // [n] tiles_touched in depth order, its exclusive scan
+  ocl::DeviceBuffer<cl_uint> gauss_offset;                    // [n] first emission index of each Gaussian
+  ocl::DeviceBuffer<cl_uint> pair_keys, pair_vals;            // [pairs] tile id, emission index (sorted by tile)
+  ocl::DeviceBuffer<cl_uint> pair_gaussian;                   // [pairs] Gaussian of each emitted pair
+  ocl::DeviceBuffer<cl_uint> pair_scratch_k, pair_scratch_v;  // [pairs] the tile sort's ping-pong buffers
+  ocl::DeviceBuffer<cl_uint> ranges;                          // [tiles, 2] each tile's [begin, end) in pair_vals
+  ocl::DeviceBuffer<cl_uint> total, bad_counter;              // [1] pair count, non-finite Gaussians
+  ocl::DeviceBuffer<float> partials;                          // [pairs, HANDSPLAT_PARTIALS(C)], written by backward
+  ocl::DeviceBuffer<float> summed;  // [n, HANDSPLAT_PARTIALS(C)] the partials summed per Gaussian
 };
 
 // Host copies of a frame's outputs, planar like the device buffers.
 struct HostImage {
   int width = 0, height = 0, channels = 0;
-  std::vector<float> color, alpha, depth;
-  std::vector<cl_uint> count;  // per pixel: list positions walked (≈ α evaluations)
+  std::vector<float> color;    // [C, H, W]
+  std::vector<float> alpha;    // [H, W]
+  std::vector<float> depth;    // [H, W]
+  std::vector<cl_uint> count;  // [H, W] list positions walked (≈ α evaluations)
 };
 
 class Rasterizer {
@@ -101,7 +121,7 @@ class Rasterizer {
   // options().batch), which stages more per Gaussian than the forward pass and may need a smaller one.
   int backward_batch() const { return backward_batch_; }
 
-  // Renders g from camera over background (one value per channel). Throws std::invalid_argument
+  // Renders g from camera over background ([C], one value per channel). Throws std::invalid_argument
   // on a bad camera or mismatched colour mode, std::runtime_error when some Gaussian has a
   // non-finite field (the message says how many).
   void forward(ocl::Queue& q, const DeviceGaussians& g, const raster::Camera& camera, std::span<const float> background,
