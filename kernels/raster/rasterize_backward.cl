@@ -149,6 +149,8 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
   // Only the list prefix some pixel of the tile composited needs work (the forward pass stops at
   // saturation, typically after a small fraction of a tile's list); pairs past it get zero partials.
   __local int l_max[ITEMS];
+  CHECK_LOCAL_LAYOUT(sizeof(B) + sizeof(l_part) + sizeof(l_max),
+                     HANDSPLAT_BACKWARD_LOCAL_WORDS(BATCH, ITEMS, CHANNELS));
   int lane_count[LANES];
   vstoreW(count, 0, lane_count);
   int item_max = 0;
@@ -200,8 +202,8 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       }
       v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
-      // The cap binds where o·G > 0.99: α is constant there.
-      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & MASK((floatW)(B.o[k]) * G < (floatW)(HANDSPLAT_ALPHA_MAX)));
+      // No gradient where the cap binds: α is constant there.
+      v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & below_alpha_cap(&B, k, G));
       const floatW v_power = v_alpha_px * (floatW)(B.o[k]) * G;
       const floatW v_power_dx = v_power * dx;
 #if STAGED == 8
