@@ -119,6 +119,8 @@ AgentInit init_agent(const AttributedMesh& mesh, const AgentInitOptions& o) {
     throw std::invalid_argument(fmt::format("AgentInitOptions.target_count is {}, expected >= 1", o.target_count));
   if (!(o.scale_factor > 0) || !(o.thin_ratio > 0))
     throw std::invalid_argument("AgentInitOptions: scale_factor and thin_ratio must be > 0");
+  if (!(o.inset >= 0) || !std::isfinite(o.inset))
+    throw std::invalid_argument(fmt::format("AgentInitOptions.inset is {}, expected a finite value >= 0", o.inset));
   AttributedMesh m = mesh;
   while (m.vertices.rows() < o.target_count) m = subdivide_midpoint(m);
   smooth_laplacian(m, o.smoothing_iterations, o.smoothing_lambda);
@@ -172,7 +174,7 @@ AgentInit init_agent(const AttributedMesh& mesh, const AgentInitOptions& o) {
     const double edge = len_cnt[v] > 0 ? len_sum[v] / len_cnt[v] : global_mean;
     const double s = o.scale_factor * (edge > 0 ? edge : global_mean);
     for (int c = 0; c < 3; ++c) {
-      g.means[i * 3 + c] = static_cast<float>(m.vertices(v, c));
+      g.means[i * 3 + c] = static_cast<float>(m.vertices(v, c) - o.inset * s * nrm[c]);
       g.normals[i * 3 + c] = static_cast<float>(nrm[c]);
       g.lo[c] = std::min(g.lo[c], g.means[i * 3 + c]);
       g.hi[c] = std::max(g.hi[c], g.means[i * 3 + c]);

@@ -43,6 +43,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("agents.hand_gaussians", c.agents.hand_gaussians);
   v("agents.object_gaussians", c.agents.object_gaussians);
   v("agents.init_scale_factor", c.agents.init_scale_factor);
+  v("agents.hand_inset", c.agents.hand_inset);
   v("agents.triplane_resolution", c.agents.triplane_resolution);
   v("agents.triplane_channels", c.agents.triplane_channels);
   v("agents.appearance", c.agents.appearance);
@@ -67,6 +68,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.lr_frame_shared", c.single.lr_frame_shared);
   v("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
   v("single.frame_shared_from", c.single.frame_shared_from);
+  v("single.frame_shared_prior", c.single.frame_shared_prior);
   v("single.background", c.single.background);
   v("single.loss_normalization", c.single.loss_normalization);
   v("single.lbs_target_every", c.single.lbs_target_every);
@@ -281,6 +283,13 @@ TrainConfig fast_profile() {
   c.single.lr_frame_shared = 3e-3;
   c.single.lr_frame_shared_final = 1e-4;
   c.single.frame_shared_from = 50;
+  // Adam steps the shared correction ~3e-3 a step whatever its gradient's size, so a hand's columns the
+  // frames barely see followed any small consistent pull: the lit exact cylinder's left thumb (θ 36-44,
+  // self-occluded in most frames) curled 0.1 rad and its MPJPE reached 2.14 mm. The prior on θ and β
+  // holds such columns (thumb 0.015 rad, MPJPE 1.65 mm) and leaves the sample's correction as it was
+  // (MPJPE −25.0 %, CD_h −42 % after stage 1); at 1 the cylinder kept 1.45 mm but the sample only −22 %
+  // (docs/training.md, "A prior on the shared correction").
+  c.single.frame_shared_prior = 0.1;
   c.single.background = "random";
   c.single.loss_normalization = "mask";
   c.single.weights.silhouette = 1.0;
@@ -407,6 +416,7 @@ void validate(const TrainConfig& c, const std::string& source) {
   if (c.joint.batch_frames == 0 || c.joint.batch_frames < -1)
     bad.push_back(fmt::format("'joint.batch_frames' is {}, expected -1 (every frame) or >= 1", c.joint.batch_frames));
   positive("agents.init_scale_factor", c.agents.init_scale_factor);
+  non_negative("agents.hand_inset", c.agents.hand_inset);
   for (auto [name, v] : {std::pair{"single.lr_means_init", c.single.lr_means_init},
                          {"single.lr_means_final", c.single.lr_means_final},
                          {"single.lr_network", c.single.lr_network},
@@ -451,6 +461,7 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("single.lr_frame_shared", c.single.lr_frame_shared);
   non_negative("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
   non_negative("single.frame_shared_from", c.single.frame_shared_from);
+  non_negative("single.frame_shared_prior", c.single.frame_shared_prior);
   for (auto [name, band] : {std::pair{"single.occlusion_band", c.single.occlusion_band},
                             {"single.occlusion_band_object", c.single.occlusion_band_object}})
     if (band < 0 || band > 64) bad.push_back(fmt::format("'{}' is {}, expected 0..64 pixels", name, band));

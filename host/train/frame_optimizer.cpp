@@ -51,18 +51,43 @@ void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& 
 }
 
 void shared_offset_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                             HostAdamState& state, double lr) {
+                             HostAdamState& state, double lr, const std::vector<double>* offset_grad) {
   if (width < 1 || values.size() % static_cast<size_t>(width) != 0 || grads.size() != values.size() ||
-      state.m.size() != static_cast<size_t>(width) || state.v.size() != static_cast<size_t>(width))
-    throw std::invalid_argument(fmt::format("shared_offset_adam_step: {} values of width {}, {} gradients, state {}/{}",
-                                            values.size(), width, grads.size(), state.m.size(), state.v.size()));
+      state.m.size() != static_cast<size_t>(width) || state.v.size() != static_cast<size_t>(width) ||
+      (offset_grad && offset_grad->size() != static_cast<size_t>(width)))
+    throw std::invalid_argument(fmt::format(
+        "shared_offset_adam_step: {} values of width {}, {} gradients, state {}/{}, offset gradient {}", values.size(),
+        width, grads.size(), state.m.size(), state.v.size(), offset_grad ? offset_grad->size() : 0));
   const size_t rows = values.size() / static_cast<size_t>(width);
   std::vector<double> g(static_cast<size_t>(width), 0.0), offset(static_cast<size_t>(width), 0.0);
   for (size_t r = 0; r < rows; ++r)
     for (int c = 0; c < width; ++c) g[static_cast<size_t>(c)] += grads[r * static_cast<size_t>(width) + c];
+  if (offset_grad)
+    for (int c = 0; c < width; ++c) g[static_cast<size_t>(c)] += (*offset_grad)[static_cast<size_t>(c)];
   dense_adam_step(offset, g, state, lr);
   for (size_t r = 0; r < rows; ++r)
     for (int c = 0; c < width; ++c) values[r * static_cast<size_t>(width) + c] += offset[static_cast<size_t>(c)];
+}
+
+double shared_offset_prior(const std::vector<double>& values, const std::vector<double>& initial, int width,
+                           const std::vector<int>& columns, double weight, std::vector<double>& offset_grad) {
+  if (width < 1 || values.size() % static_cast<size_t>(width) != 0 || values.empty() ||
+      initial.size() != values.size() || offset_grad.size() != static_cast<size_t>(width))
+    throw std::invalid_argument(
+        fmt::format("shared_offset_prior: {} values of width {}, {} initial, offset gradient {}", values.size(), width,
+                    initial.size(), offset_grad.size()));
+  const size_t rows = values.size() / static_cast<size_t>(width);
+  double value = 0;
+  for (const int c : columns) {
+    if (c < 0 || c >= width)
+      throw std::invalid_argument(fmt::format("shared_offset_prior: column {} outside 0..{}", c, width - 1));
+    double d = 0;
+    for (size_t r = 0; r < rows; ++r) d += values[r * width + c] - initial[r * width + c];
+    d /= static_cast<double>(rows);
+    value += 0.5 * weight * d * d;
+    offset_grad[static_cast<size_t>(c)] += weight * d;
+  }
+  return value;
 }
 
 }  // namespace handsplat::train

@@ -65,6 +65,7 @@ std::vector<AgentSpec> build_specs(const io::Sequence& seq, const eval::HandMode
       const auto& model = which == io::Agent::kRight ? *models.right : *models.left;
       s.hand = &model;
       init.target_count = cfg.agents.hand_gaussians;
+      init.inset = cfg.agents.hand_inset;
       s.init = models::init_hand_agent(model.data(), init);
       s.initial = hand_track_values(*seq.initial.hand(which));
       if (cfg.agents.learn_lbs) s.lbs_targets = ops::lbs_targets(model.data(), s.init.means);

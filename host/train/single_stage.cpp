@@ -60,6 +60,12 @@ class SingleJob {
                                std::max(cfg_.single.iterations, 1));
       shared_adam_.m.assign(static_cast<size_t>(model_.track.width), 0.0);
       shared_adam_.v.assign(static_cast<size_t>(model_.track.width), 0.0);
+      // The prior holds a hand's articulation and shape, which the frames constrain least; Φ and Γ
+      // move the whole hand, so every frame sees them.
+      if (spec.is_hand() && cfg_.single.frame_shared_prior > 0)
+        for (int c = 0; c < models::kNumPose + models::kNumShape; ++c)
+          prior_columns_.push_back(c < models::kNumPose ? models::kThetaOffset + c
+                                                        : models::kBetaOffset + c - models::kNumPose);
     }
     if (spec.is_hand() && model_.net.decodes_lbs()) {
       if (spec.lbs_targets.size() != model_.size() * models::kNumJoints)
@@ -177,9 +183,16 @@ class SingleJob {
         lazy_row_adam_step(model_.track.values, g_track, model_.track.width, track_adam_, row_steps_, lr);
       else
         dense_adam_step(model_.track.values, g_track, track_adam_, lr);
-      if (shared_schedule_ && it >= cfg_.single.frame_shared_from)
-        shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_,
-                                (*shared_schedule_)(it));
+      if (shared_schedule_ && it >= cfg_.single.frame_shared_from) {
+        std::vector<double> prior_grad(static_cast<size_t>(model_.track.width), 0.0);
+        if (!prior_columns_.empty())
+          report.add("shared_prior",
+                     shared_offset_prior(model_.track.values, model_.spec().initial.values, model_.track.width,
+                                         prior_columns_, cfg_.single.frame_shared_prior, prior_grad),
+                     1.0);
+        shared_offset_adam_step(model_.track.values, g_track, model_.track.width, shared_adam_, (*shared_schedule_)(it),
+                                &prior_grad);
+      }
     }
     return report;
   }
@@ -257,8 +270,9 @@ class SingleJob {
   std::vector<NamedTensor> tensors_;
   std::vector<std::unique_ptr<ops::Adam>> adams_;
   HostAdamState track_adam_;
-  HostAdamState shared_adam_;   // single.lr_frame_shared: the sequence-wide correction, [width]
-  std::vector<int> row_steps_;  // single.frame_optimizer "lazy": steps taken by each frame's row
+  HostAdamState shared_adam_;       // single.lr_frame_shared: the sequence-wide correction, [width]
+  std::vector<int> prior_columns_;  // track columns under single.frame_shared_prior (θ and β of a hand)
+  std::vector<int> row_steps_;      // single.frame_optimizer "lazy": steps taken by each frame's row
   // The released code's L_LBS targets at the current canonical centres (single.lbs_target_every).
   void refresh_lbs_targets() {
     const auto targets =

@@ -94,6 +94,33 @@ TEST(AgentInit, GaussiansAlignedToNormalsWithEdgeScales) {
   EXPECT_EQ(g.hi[2], 1.f);
 }
 
+// The inset moves every centre by inset · (its in-plane σ) against its normal and changes nothing else.
+TEST(AgentInit, InsetMovesEveryCentreInwardByItsScale) {
+  AgentInitOptions o;
+  o.target_count = 90;
+  o.smoothing_iterations = 0;
+  const auto on = init_agent(cube(), o);
+  o.inset = 0.75;
+  const auto in = init_agent(cube(), o);
+  ASSERT_EQ(in.count, on.count);
+  for (int i = 0; i < in.count; ++i)
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(in.means[i * 3 + c], on.means[i * 3 + c] - 0.75f * on.scales[i * 3] * on.normals[i * 3 + c], 1e-6f)
+          << "Gaussian " << i;
+  EXPECT_EQ(in.scales, on.scales);
+  EXPECT_EQ(in.quats, on.quats);
+  // Inside a unit cube: every centre moved towards its centre.
+  for (int i = 0; i < in.count; ++i) {
+    const Eigen::Vector3f c(0.5f, 0.5f, 0.5f);
+    EXPECT_LT((Eigen::Vector3f(in.means[i * 3], in.means[i * 3 + 1], in.means[i * 3 + 2]) - c).norm(),
+              (Eigen::Vector3f(on.means[i * 3], on.means[i * 3 + 1], on.means[i * 3 + 2]) - c).norm());
+  }
+  o.inset = -0.1;
+  EXPECT_THROW(init_agent(cube(), o), std::invalid_argument);
+  o.inset = NAN;
+  EXPECT_THROW(init_agent(cube(), o), std::invalid_argument);
+}
+
 TEST(AgentInit, HandWeightsInterpolatedFromTheModel) {
   const auto hand = test::procedural_hand(true);
   const auto& d = hand.data();

@@ -2,13 +2,15 @@
 // equals the reference's (ref::adam_step) bit for bit; the lazy row step against the dense reference: identical when
 // every row has a gradient every step; rows without one keep their values and state; a row's first step is lr per
 // coordinate (Adam's bias-corrected m̂/√v̂ = sign g), however long it waited; bad shapes are refused. The shared
-// correction moves every row by one Adam step on the summed gradient, whichever row had it.
+// correction moves every row by one Adam step on the summed gradient, whichever row had it, plus the gradient
+// of terms on the offset itself; its prior's gradient against finite differences of a shift of every row.
 #include <gtest/gtest.h>
 
 #include <random>
 
 #include "handsplat/ref/optim/adam.hpp"
 #include "handsplat/train/frame_optimizer.hpp"
+#include "support/finite_diff.hpp"
 #include "support/random_data.hpp"
 
 namespace handsplat::test {
@@ -16,6 +18,7 @@ namespace {
 
 using train::lazy_row_adam_step;
 using train::shared_offset_adam_step;
+using train::shared_offset_prior;
 
 constexpr int kWidth = 5, kRows = 4;
 
@@ -143,6 +146,63 @@ TEST(SharedOffsetAdam, NoGradientMeansNoFirstStepAndBadShapesAreRefused) {
   EXPECT_THROW(shared_offset_adam_step(v, g, 5, wide, 1e-3), std::invalid_argument);  // state is [width]
   std::vector<double> short_g(9, 0.0);
   EXPECT_THROW(shared_offset_adam_step(v, short_g, 5, state, 1e-3), std::invalid_argument);
+}
+
+// The prior's gradient with respect to the offset s is the derivative of its value when every row of
+// the track moves by s: central differences of that shift, at h = 1e-6 on values of order 1 (truncation
+// ~h², rounding ~1e-16/h: 1e-9 absolute is far above both and far below the 1e-2 gradients).
+TEST(SharedOffsetPrior, GradientIsTheDerivativeOfAShiftOfEveryRow) {
+  std::mt19937 rng(11);
+  const std::vector<double> initial = random_vector(kWidth * kRows, rng, 1.0);
+  std::vector<double> values = initial;
+  for (double& v : values) v += std::normal_distribution<double>(0.1, 0.3)(rng);
+  const std::vector<int> columns = {0, 2, 3};
+  const double w = 0.7;
+  std::vector<double> got(kWidth, 0.0);
+  const double value = shared_offset_prior(values, initial, kWidth, columns, w, got);
+  auto shifted = [&](const std::vector<double>& s) {
+    std::vector<double> v = values, unused(kWidth, 0.0);
+    for (int r = 0; r < kRows; ++r)
+      for (int c = 0; c < kWidth; ++c) v[r * kWidth + c] += s[static_cast<size_t>(c)];
+    return shared_offset_prior(v, initial, kWidth, columns, w, unused);
+  };
+  EXPECT_DOUBLE_EQ(shifted(std::vector<double>(kWidth, 0.0)), value);
+  expect_matches_finite_differences(shifted, std::vector<double>(kWidth, 0.0), got, {1e-6, 1e-9, 0.0}, "prior");
+  EXPECT_EQ(got[1], 0.0);  // columns outside the set: no gradient
+  EXPECT_EQ(got[4], 0.0);
+  EXPECT_GT(std::abs(got[0]), 1e-3);
+  // At the initial estimate the prior is zero, and so is its gradient.
+  std::vector<double> zero(kWidth, 0.0);
+  EXPECT_EQ(shared_offset_prior(initial, initial, kWidth, columns, w, zero), 0.0);
+  EXPECT_EQ(zero, std::vector<double>(kWidth, 0.0));
+}
+
+// The offset gradient enters the step as one more summand: a step with rows' gradients g and offset
+// gradient q equals a step whose first row carries g_0 + q.
+TEST(SharedOffsetPrior, OffsetGradientAddsToTheSummedRows) {
+  std::mt19937 rng(5);
+  const std::vector<double> start = random_vector(kWidth * kRows, rng, 1.0);
+  const std::vector<double> g = random_vector(kWidth * kRows, rng, 1.0), q = random_vector(kWidth, rng, 1.0);
+  std::vector<double> a = start, b = start, folded = g;
+  for (int c = 0; c < kWidth; ++c) folded[static_cast<size_t>(c)] += q[static_cast<size_t>(c)];
+  auto sa = zero_state(kWidth), sb = zero_state(kWidth);
+  shared_offset_adam_step(a, g, kWidth, sa, 1e-2, &q);
+  shared_offset_adam_step(b, folded, kWidth, sb, 1e-2);
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-15) << i;
+}
+
+TEST(SharedOffsetPrior, BadShapesAndColumnsAreRefused) {
+  const std::vector<double> v(10, 1.0);
+  std::vector<double> g(5, 0.0), wrong(4, 0.0);
+  EXPECT_THROW(shared_offset_prior(v, std::vector<double>(9, 1.0), 5, {0}, 1.0, g), std::invalid_argument);
+  EXPECT_THROW(shared_offset_prior(v, v, 5, {5}, 1.0, g), std::invalid_argument);  // column past the width
+  EXPECT_THROW(shared_offset_prior(v, v, 5, {-1}, 1.0, g), std::invalid_argument);
+  EXPECT_THROW(shared_offset_prior(v, v, 5, {0}, 1.0, wrong), std::invalid_argument);
+  EXPECT_THROW(shared_offset_prior({}, {}, 5, {0}, 1.0, g), std::invalid_argument);  // no rows
+  auto state = zero_state(5);
+  std::vector<double> vv = v;
+  EXPECT_THROW(shared_offset_adam_step(vv, std::vector<double>(10, 0.0), 5, state, 1e-3, &wrong),
+               std::invalid_argument);
 }
 
 }  // namespace

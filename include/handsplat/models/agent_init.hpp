@@ -20,6 +20,7 @@ struct AgentInitOptions {
   double thin_ratio = 0.1;         // normal-axis standard deviation / in-plane one
   float grey = 0.5f;               // initial RGB
   float opacity = 0.99f;           // initial opacity (the released code fixes hands at 1)
+  double inset = 0.0;              // centres moved inward along the normal by inset · in-plane σ (≥ 0)
 };
 
 // A triangle mesh with optional per-vertex attributes (e.g. LBS weights) carried through subdivision.

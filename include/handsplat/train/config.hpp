@@ -40,6 +40,12 @@ struct AgentsConfig {
   // In-plane standard deviation of an initial Gaussian / mean incident edge length. At 1 the splats of
   // neighbouring vertices overlap (alpha ~0.85 midway); at 0.5 they leave visible holes between them.
   double init_scale_factor = 1.0;
+  // A hand's initial centres sit this many in-plane σ inside its mesh, along the vertex normals. On the
+  // mesh itself the splats' α = ½ contour lies ~1 px outside the mesh's silhouette (the tails of the
+  // splats near the contour add up), and the image terms pull an exact hand ~5 mm deeper to shrink it;
+  // at 1 the contour is the mesh's. Off in every profile: it lowered CD_h but raised MPJPE on the
+  // sequences measured (docs/training.md, "The splats' silhouette"). 0 = on the mesh (the paper).
+  double hand_inset = 0.0;
   int triplane_resolution = 256;
   int triplane_channels = 32;
   std::vector<int> appearance = {64, 64};
@@ -78,6 +84,10 @@ struct SingleStageConfig {
   // Iteration from which the shared correction steps (its Adam's first steps are ~lr whatever the
   // gradient, so it waits for the appearance to be learned; the frames' own rows need not).
   int frame_shared_from = 0;
+  // Weight w of the prior (w/2)·‖d̄‖² on a hand's θ and β, d̄ the mean over the frames of the track's
+  // deviation from the initial estimate, acting on the shared correction (train/frame_optimizer.hpp
+  // shared_offset_prior). 0 = off.
+  double frame_shared_prior = 0.0;
   // Iteration from which the per-frame parameters move: before it only the Gaussians and the network
   // learn, so a pose is not pulled by an appearance that has not been learned yet. 0 = from the start.
   int frame_params_from = 0;

@@ -29,10 +29,19 @@ void dense_adam_step(std::vector<double>& params, const std::vector<double>& gra
 void lazy_row_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width, HostAdamState& state,
                         std::vector<int>& row_steps, double lr);
 
-// The shared correction s of a track whose rows are r_t + s: dL/ds is the sum of the rows' gradients,
-// one Adam step (state sized `width`) gives Δs, and Δs is added to every row, so `values` stays the
-// effective per-frame parameters that everything downstream reads.
+// The shared correction s of a track whose rows are r_t + s: dL/ds is the sum of the rows' gradients
+// (plus offset_grad, [width], when given: terms on s itself), one Adam step (state sized `width`) gives
+// Δs, and Δs is added to every row, so `values` stays the effective per-frame parameters that everything
+// downstream reads.
 void shared_offset_adam_step(std::vector<double>& values, const std::vector<double>& grads, int width,
-                             HostAdamState& state, double lr);
+                             HostAdamState& state, double lr, const std::vector<double>* offset_grad = nullptr);
+
+// A prior on the sequence-wide correction: (w/2)·Σ_{c ∈ columns} d̄_c², where d̄_c is the mean over the
+// rows of values − initial (both [rows, width]). Adam's steps are ~lr whatever the gradient's size, so
+// without it a column the frames barely constrain (an occluded thumb) drifts at the shared rate; with it
+// such a column settles where its small image gradient meets w·d̄, while a misfit the frames see clearly
+// still moves. Returns the value and adds its gradient with respect to s, w·d̄_c, to offset_grad[c].
+double shared_offset_prior(const std::vector<double>& values, const std::vector<double>& initial, int width,
+                           const std::vector<int>& columns, double weight, std::vector<double>& offset_grad);
 
 }  // namespace handsplat::train
