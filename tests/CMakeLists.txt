@@ -24,7 +24,9 @@ set(HANDSPLAT_DEVICE_AREAS cl cli ops train batch)
 # handsplat_area_tests(<area>): every tests/<area>/test_<name>.cpp becomes the CTest `<area>.<name>`,
 # linked against its own layer, handsplat_<area> (which brings the layers below it), and the references
 # (handsplat_ref, the tests' oracle), nothing else: a test that includes a header of a layer above its
-# own fails to build (host/CMakeLists.txt has the order). A file name listed in SLOW gets the `slow` label.
+# own fails to build (host/CMakeLists.txt has the order). A file name listed in SLOW gets the `slow` label
+# and a high COST, so that `ctest -j` starts it first even without cost data (a fresh build folder, as
+# in CI): it is the suite's longest test, and started after the others it alone sets the suite's end.
 function(handsplat_area_tests area)
   cmake_parse_arguments(A "" "" "SLOW" ${ARGN})
   file(GLOB tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
@@ -39,6 +41,9 @@ function(handsplat_area_tests area)
       list(APPEND labels slow)
     endif()
     handsplat_add_test(${area}.${name} SOURCES "${t}" LIBS handsplat_${area} handsplat_ref LABELS "${labels}")
+    if(name IN_LIST A_SLOW)
+      set_tests_properties(${area}.${name} PROPERTIES COST 10000)
+    endif()
   endforeach()
 endfunction()
 
