@@ -57,6 +57,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.iterations", c.single.iterations);
   v("single.lr_means_init", c.single.lr_means_init);
   v("single.lr_means_final", c.single.lr_means_final);
+  v("single.hand_centres_rate", c.single.hand_centres_rate);
   v("single.lr_network", c.single.lr_network);
   v("single.lr_planes", c.single.lr_planes);
   v("single.lr_deformation", c.single.lr_deformation);
@@ -462,6 +463,7 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("single.lr_frame_shared_final", c.single.lr_frame_shared_final);
   non_negative("single.frame_shared_from", c.single.frame_shared_from);
   non_negative("single.frame_shared_prior", c.single.frame_shared_prior);
+  non_negative("single.hand_centres_rate", c.single.hand_centres_rate);
   for (auto [name, band] : {std::pair{"single.occlusion_band", c.single.occlusion_band},
                             {"single.occlusion_band_object", c.single.occlusion_band_object}})
     if (band < 0 || band > 64) bad.push_back(fmt::format("'{}' is {}, expected 0..64 pixels", name, band));

@@ -40,13 +40,14 @@ class SingleJob {
         lbs_(ctx),
         reg_(ctx),
         sum_(ctx),
+        means_rate_(spec.is_hand() ? cfg_.single.hand_centres_rate : 1.0),
         schedule_(cfg_.single.lr_means_init, cfg_.single.lr_means_final, std::max(cfg_.single.iterations, 1)),
         frame_schedule_(cfg_.single.lr_frame,
                         cfg_.single.lr_frame_final > 0 ? cfg_.single.lr_frame_final : cfg_.single.lr_frame,
                         std::max(cfg_.single.iterations, 1)) {
     tensors_ = model_.tensors();
     for (const auto& t : tensors_) {
-      const float lr = static_cast<float>(t.is_means                             ? cfg_.single.lr_means_init
+      const float lr = static_cast<float>(t.is_means                             ? cfg_.single.lr_means_init * means_rate_
                                           : t.name == "planes"                   ? cfg_.single.lr_planes
                                           : t.name.rfind("deformation.", 0) == 0 ? cfg_.single.lr_deformation
                                                                                  : cfg_.single.lr_network);
@@ -174,7 +175,10 @@ class SingleJob {
     }
 
     for (size_t i = 0; i < tensors_.size(); ++i) {
-      if (tensors_[i].is_means) adams_[i]->set_lr(tensors_[i].name, static_cast<float>(schedule_(it)));
+      if (tensors_[i].is_means) {
+        if (means_rate_ == 0) continue;  // centres held on the mesh: no step, and no Adam state to move
+        adams_[i]->set_lr(tensors_[i].name, static_cast<float>(schedule_(it) * means_rate_));
+      }
       adams_[i]->step(q_, *tensors_[i].param, *tensors_[i].grad, it);
     }
     if (cfg_.single.learn_frame_params && it >= cfg_.single.frame_params_from) {
@@ -265,6 +269,7 @@ class SingleJob {
   ops::LbsLoss lbs_;
   ops::GaussianReg reg_;
   ops::DeviceSum sum_;
+  double means_rate_;  // single.hand_centres_rate for a hand, 1 for the object
   ops::LogLinearSchedule schedule_, frame_schedule_;
   std::optional<ops::LogLinearSchedule> shared_schedule_;  // set when single.lr_frame_shared > 0
   std::vector<NamedTensor> tensors_;

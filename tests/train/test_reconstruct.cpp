@@ -244,6 +244,25 @@ TEST_F(Reconstruct, JointStageCanMoveTheGlobalOrientationToo) {
   }
 }
 
+TEST_F(Reconstruct, HandCentresRateZeroKeepsTheHandsCentresOnTheMesh) {
+  auto held = tiny_config();
+  held.single.hand_centres_rate = 0;
+  held.joint.iterations = 0;
+  auto untrained = held;
+  untrained.single.iterations = 0;
+  train::reconstruct(options(dir_->path() / "held", held));
+  train::reconstruct(options(dir_->path() / "untrained", untrained));
+  auto means = [&](const char* run, const char* agent) {
+    return io::read_tensor_archive(dir_->path() / run / "checkpoints" / fmt::format("single_{}.bin", agent))
+        .floats(std::string(agent) + "/means");
+  };
+  for (const char* hand : {"right", "left"}) {
+    EXPECT_EQ(means("held", hand), means("untrained", hand)) << hand;
+    EXPECT_NE(means("reference", hand), means("untrained", hand)) << hand << ": at rate 1 the centres move";
+  }
+  EXPECT_NE(means("held", "object"), means("untrained", "object")) << "the object's centres keep their rate";
+}
+
 TEST(ReconstructInput, StopRequestSavesCheckpointsAndThrows) {
   TempDir d("stop");
   std::atomic<bool> stop{true};  // as if Ctrl-C came before the first iteration

@@ -64,6 +64,10 @@ struct SingleStageConfig {
   int iterations = 45000;
   double lr_means_init = 1.6e-4;  // log-linear decay over the stage (3DGS)
   double lr_means_final = 1.6e-6;
+  // Multiplies the hands' centre rate (both ends of the schedule; the object keeps lr_means_*). Free
+  // hand centres fit a misplaced hand by moving its splats instead of its pose: a hand drawn 13 % too
+  // large shrinks its canonical splats while Γ stays too near. 0 = the hands' centres stay on the mesh.
+  double hand_centres_rate = 1.0;
   double lr_network = 1e-4;      // the appearance (and geometry) decoder weights
   double lr_planes = 1e-4;       // the triplane planes (the released code's "vembed")
   double lr_deformation = 1e-4;  // the LBS decoder weights (hands)
