@@ -179,13 +179,13 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
       const int pos = (int)(b0 - start + k);
       const float dy = B.v[k] - fy;
       intW ok = MASK((intW)(pos) < count);
-      if (row_outside_box(&B, k, dy, (float)px0) || !any(ok)) {
+      if (row_outside_box(&B, k, dy, (float)px0) || !anyW(ok)) {
         stage_zero(out);
         continue;
       }
       floatW dx, G, alpha;
       ok &= pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
-      if (!any(ok)) {
+      if (!anyW(ok)) {
         stage_zero(out);
         continue;
       }

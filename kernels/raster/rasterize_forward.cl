@@ -56,12 +56,12 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
     // The whole tile stops once every row has saturated; the decision must be uniform because
     // every work-item has to reach the same barriers.
 #if ITEMS_X == 1
-    l_busy[item] = any(active);
+    l_busy[item] = anyW(active);
     barrier(CLK_LOCAL_MEM_FENCE);
     int busy = 0;
     for (int r = 0; r < ITEMS; ++r) busy |= l_busy[r];
 #else
-    if (any(active)) atomic_or(&l_busy[flag], 1);
+    if (anyW(active)) atomic_or(&l_busy[flag], 1);
     barrier(CLK_LOCAL_MEM_FENCE);
     const int busy = l_busy[flag];
     if (item == 0) l_busy[flag ^ 1] = 0;
@@ -71,13 +71,13 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
     const uint nb = min((uint)BATCH, end - b0);
     load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
-    if (!any(active)) continue;
+    if (!anyW(active)) continue;
     for (uint k = 0; k < nb; ++k) {
       const float dy = B.v[k] - fy;
       if (row_outside_box(&B, k, dy, (float)px0)) continue;
       floatW dx, G, alpha;
       intW ok = active & pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
-      if (!any(ok)) continue;
+      if (!anyW(ok)) continue;
       const floatW next_T = T * ((floatW)(1.f) - alpha);
       const intW saturated = ok & MASK(next_T < (floatW)(HANDSPLAT_T_MIN));
       active &= ~saturated;
@@ -87,7 +87,7 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
       D += (floatW)(B.z[k]) * w;
       T = select(T, next_T, ok);
       count = select(count, (intW)((int)(b0 - start + k + 1)), ok);
-      if (!any(active)) break;
+      if (!anyW(active)) break;
     }
   }
 
