@@ -34,9 +34,10 @@
 #define HANDSPLAT_STAGE_S2(channels) ((channels) + 4)
 #define HANDSPLAT_STAGED(channels) ((channels) + 5)
 
-/* The Batch of kernels/raster/composite_common.clh, per staged Gaussian: 8 floats (u, v, conic ×3,
-   opacity, depth, box half-height), `channels` colours and 2 uints (emission and Gaussian index). */
-#define HANDSPLAT_BATCH_WORDS(channels) (10 + (channels))
+/* The Batch of kernels/raster/composite_common.clh, per staged Gaussian: 10 floats (u, v, conic ×3,
+   opacity, depth, box half-height, the row skip's two slice constants), `channels` colours and 2
+   uints (emission and Gaussian index). */
+#define HANDSPLAT_BATCH_WORDS(channels) (12 + (channels))
 
 /* rasterize_forward's local memory: the batch and the busy flags, one per work-item where a work-item
    is a whole row (items_x == 1, the lanes shape), else two used in turn (the pixel shape). */
