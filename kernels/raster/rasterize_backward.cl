@@ -150,7 +150,7 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
   // saturation, typically after a small fraction of a tile's list); pairs past it get zero partials.
   __local int l_max[ITEMS];
   CHECK_LOCAL_LAYOUT(sizeof(B) + sizeof(l_part) + sizeof(l_max),
-                     HANDSPLAT_BACKWARD_LOCAL_WORDS(BATCH, ITEMS, CHANNELS));
+                     HANDSPLAT_BACKWARD_LOCAL_WORDS(BATCH, ITEMS_X, ITEMS, CHANNELS));
   int lane_count[LANES];
   vstoreW(count, 0, lane_count);
   int item_max = 0;
@@ -172,14 +172,15 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
     const uint b0 = start + bi * BATCH;
     const uint nb = min((uint)BATCH, start + len - b0);
     barrier(CLK_LOCAL_MEM_FENCE);
-    load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    load_batch(&B, b0, nb, item, (int)get_group_id(0) * TILE_W, (int)get_group_id(1) * TILE_H, sorted_vals,
+               pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
     for (uint k = nb; k-- > 0;) {
       __local float* out = l_part + (k * ITEMS + item) * STAGED;
       const int pos = (int)(b0 - start + k);
       const float dy = B.v[k] - fy;
       intW ok = MASK((intW)(pos) < count);
-      if (row_outside_box(&B, k, dy, (float)px0) || !anyW(ok)) {
+      if (row_skips(&B, k, row, dy, (float)px0) || !anyW(ok)) {
         stage_zero(out);
         continue;
       }

@@ -69,12 +69,13 @@ __kernel void rasterize_forward(const int width, const int height, const uint ti
 #endif
     if (!busy) break;
     const uint nb = min((uint)BATCH, end - b0);
-    load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    load_batch(&B, b0, nb, item, (int)get_group_id(0) * TILE_W, (int)get_group_id(1) * TILE_H, sorted_vals,
+               pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
     if (!anyW(active)) continue;
     for (uint k = 0; k < nb; ++k) {
       const float dy = B.v[k] - fy;
-      if (row_outside_box(&B, k, dy, (float)px0)) continue;
+      if (row_skips(&B, k, row, dy, (float)px0)) continue;
       floatW dx, G, alpha;
       intW ok = active & pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
       if (!anyW(ok)) continue;

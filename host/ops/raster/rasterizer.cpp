@@ -56,8 +56,8 @@ bool same_mode(const raster::ColorMode& a, const raster::ColorMode& b) {
 size_t forward_local_bytes(size_t batch, size_t items_x, size_t items, size_t channels) {
   return 4 * HANDSPLAT_FORWARD_LOCAL_WORDS(batch, items_x, items, channels);
 }
-size_t backward_local_bytes(size_t batch, size_t items, size_t channels) {
-  return 4 * HANDSPLAT_BACKWARD_LOCAL_WORDS(batch, items, channels);
+size_t backward_local_bytes(size_t batch, size_t items_x, size_t items, size_t channels) {
+  return 4 * HANDSPLAT_BACKWARD_LOCAL_WORDS(batch, items_x, items, channels);
 }
 
 // Halves `batch` until `need(batch)` fits in the device's local memory; 0 when not even one does.
@@ -185,7 +185,7 @@ ocl::Kernel Rasterizer::compositing_kernel(const std::string& name, RasterOption
   const int C = shape.color.output_channels();
   const size_t across = static_cast<size_t>(items_x(shape)), items = across * static_cast<size_t>(shape.tile_height);
   auto need = [&](int b) {
-    return backward ? backward_local_bytes(b, items, C) : forward_local_bytes(b, across, items, C);
+    return backward ? backward_local_bytes(b, across, items, C) : forward_local_bytes(b, across, items, C);
   };
   // The estimate picks the first batch to try; the driver's CL_KERNEL_LOCAL_MEM_SIZE, which may
   // add its own, has the last word.

@@ -35,18 +35,20 @@
 #define HANDSPLAT_STAGED(channels) ((channels) + 5)
 
 /* The Batch of kernels/raster/composite_common.clh, per staged Gaussian: 10 floats (u, v, conic ×3,
-   opacity, depth, box half-height, the row skip's two slice constants), `channels` colours and 2
-   uints (emission and Gaussian index). */
-#define HANDSPLAT_BATCH_WORDS(channels) (12 + (channels))
+   opacity, depth, box half-height, the row skip's two slice constants), `channels` colours, 2
+   uints (emission and Gaussian index) and a mask of one bit per row of a tile of `rows` rows. */
+#define HANDSPLAT_ROW_MASK_WORDS(rows) (((rows) + 31) / 32)
+#define HANDSPLAT_BATCH_WORDS(channels, rows) (12 + (channels) + HANDSPLAT_ROW_MASK_WORDS(rows))
 
 /* rasterize_forward's local memory: the batch and the busy flags, one per work-item where a work-item
    is a whole row (items_x == 1, the lanes shape), else two used in turn (the pixel shape). */
 #define HANDSPLAT_FORWARD_LOCAL_WORDS(batch, items_x, items, channels) \
-  ((batch)*HANDSPLAT_BATCH_WORDS(channels) + ((items_x) == 1 ? (items) : 2))
+  ((batch)*HANDSPLAT_BATCH_WORDS(channels, (items) / (items_x)) + ((items_x) == 1 ? (items) : 2))
 
 /* rasterize_backward's local memory: the batch, the staged values per (Gaussian of the batch,
    work-item) and each work-item's list count. */
-#define HANDSPLAT_BACKWARD_LOCAL_WORDS(batch, items, channels) \
-  ((batch)*HANDSPLAT_BATCH_WORDS(channels) + (batch) * (items)*HANDSPLAT_STAGED(channels) + (items))
+#define HANDSPLAT_BACKWARD_LOCAL_WORDS(batch, items_x, items, channels)                                          \
+  ((batch)*HANDSPLAT_BATCH_WORDS(channels, (items) / (items_x)) + (batch) * (items)*HANDSPLAT_STAGED(channels) + \
+   (items))
 
 #endif
