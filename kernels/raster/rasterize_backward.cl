@@ -201,7 +201,11 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
         v_alpha_px += ((floatW)(col)-S[c]) * dC[c];
         S[c] = select(S[c], (floatW)(col)*alpha + one_minus * S[c], ok);
       }
-      v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
+      // The alpha term's division is spent only where there is an alpha gradient (a uniform branch);
+      // without one it would add T_fin / (1 − α) · 0 = +0, which changes no bit of the sum.
+      floatW alpha_term = (floatW)(0.f);
+      if (has_v_alpha) alpha_term = T_fin / one_minus * dA;
+      v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + alpha_term;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
       // No gradient where the cap binds: α is constant there.
       v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & below_alpha_cap(&B, k, G));
