@@ -150,7 +150,7 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
   // saturation, typically after a small fraction of a tile's list); pairs past it get zero partials.
   __local int l_max[ITEMS];
   CHECK_LOCAL_LAYOUT(sizeof(B) + sizeof(l_part) + sizeof(l_max),
-                     HANDSPLAT_BACKWARD_LOCAL_WORDS(BATCH, ITEMS, CHANNELS));
+                     HANDSPLAT_BACKWARD_LOCAL_WORDS(BATCH, ITEMS_X, ITEMS, CHANNELS));
   int lane_count[LANES];
   vstoreW(count, 0, lane_count);
   int item_max = 0;
@@ -172,20 +172,21 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
     const uint b0 = start + bi * BATCH;
     const uint nb = min((uint)BATCH, start + len - b0);
     barrier(CLK_LOCAL_MEM_FENCE);
-    load_batch(&B, b0, nb, item, sorted_vals, pair_gaussian, xy, conic, opacities, depth, radius, rgb);
+    load_batch(&B, b0, nb, item, (int)get_group_id(0) * TILE_W, (int)get_group_id(1) * TILE_H, sorted_vals,
+               pair_gaussian, xy, conic, opacities, depth, radius, rgb);
     barrier(CLK_LOCAL_MEM_FENCE);
     for (uint k = nb; k-- > 0;) {
       __local float* out = l_part + (k * ITEMS + item) * STAGED;
       const int pos = (int)(b0 - start + k);
       const float dy = B.v[k] - fy;
       intW ok = MASK((intW)(pos) < count);
-      if (row_outside_box(&B, k, dy, (float)px0) || !any(ok)) {
+      if (row_skips(&B, k, row, dy, (float)px0) || !anyW(ok)) {
         stage_zero(out);
         continue;
       }
       floatW dx, G, alpha;
       ok &= pair_alpha(&B, k, dy, fxw, &dx, &G, &alpha);
-      if (!any(ok)) {
+      if (!anyW(ok)) {
         stage_zero(out);
         continue;
       }
@@ -200,7 +201,11 @@ __kernel void rasterize_backward(const int width, const int height, const uint t
         v_alpha_px += ((floatW)(col)-S[c]) * dC[c];
         S[c] = select(S[c], (floatW)(col)*alpha + one_minus * S[c], ok);
       }
-      v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + T_fin / one_minus * dA;
+      // The alpha term's division is spent only where there is an alpha gradient (a uniform branch);
+      // without one it would add T_fin / (1 − α) · 0 = +0, which changes no bit of the sum.
+      floatW alpha_term = (floatW)(0.f);
+      if (has_v_alpha) alpha_term = T_fin / one_minus * dA;
+      v_alpha_px = Tg * (v_alpha_px + ((floatW)(B.z[k]) - Sz) * dD) + alpha_term;
       Sz = select(Sz, (floatW)(B.z[k]) * alpha + one_minus * Sz, ok);
       // No gradient where the cap binds: α is constant there.
       v_alpha_px = select((floatW)(0.f), v_alpha_px, ok & below_alpha_cap(&B, k, G));
