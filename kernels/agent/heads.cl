@@ -107,3 +107,39 @@ __kernel void head_geometry_backward(const uint n, const uint n_pad,
     v_raw[(size_t)(7 + c) * n_pad + g] = live ? v_x[g * 3 + c] : 0.f;
   }
 }
+
+// Explicit per-Gaussian scale and opacity (the object's 3DGS parameters, docs/training.md "Explicit
+// Gaussians and densification"): one log scale ℓ per Gaussian multiplies all three axes, so the
+// initial disc keeps its shape (isotropic in the released code's sense), s = s0 · exp(ℓ), and
+// opacity = sigmoid(logit). Rows, not feature-major: these are parameters, not MLP outputs.
+__kernel void head_explicit(const uint n,
+                            __global const float* s0,     // [n, 3]
+                            __global const float* ls,     // [n]
+                            __global const float* logit,  // [n]
+                            __global float* s,            // [n, 3] out
+                            __global float* o) {          // [n] out
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const float e = exp(ls[g]);
+  for (int c = 0; c < 3; ++c) s[g * 3 + c] = s0[g * 3 + c] * e;
+  o[g] = 1.f / (1.f + exp(-logit[g]));
+}
+
+// dL/dℓ = Σ_c dL/ds_c · s_c (ds_c/dℓ = s_c); dL/dlogit = dL/do · o (1 − o).
+__kernel void head_explicit_backward(const uint n,
+                                     __global const float* s0,     // [n, 3]
+                                     __global const float* ls,     // [n]
+                                     __global const float* logit,  // [n]
+                                     __global const float* v_s,    // [n, 3]
+                                     __global const float* v_o,    // [n]
+                                     __global float* v_ls,         // [n] out
+                                     __global float* v_logit) {    // [n] out
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const float e = exp(ls[g]);
+  float acc = 0.f;
+  for (int c = 0; c < 3; ++c) acc += v_s[g * 3 + c] * s0[g * 3 + c] * e;
+  v_ls[g] = acc;
+  const float o = 1.f / (1.f + exp(-logit[g]));
+  v_logit[g] = v_o[g] * o * (1.f - o);
+}

@@ -385,5 +385,41 @@ TEST_F(AgentKernels, HeadsMatchReference) {
   EXPECT_THROW(heads.softmax(queue_, b, b, 1, 16, 0.f, o), std::invalid_argument);
 }
 
+// The explicit per-Gaussian scale and opacity (objects' 3DGS parameters) against the reference, and the
+// reference's vjp against central differences.
+TEST_F(AgentKernels, ExplicitHeadMatchesReference) {
+  ops::Heads heads(ctx_);
+  for (size_t n : {1ul, 63ul, 65ul, 1000ul}) {
+    std::mt19937 rng(90 + static_cast<unsigned>(n));
+    const auto s0 = random_f(rng, n * 3, 1e-3f, 2e-2f), ls = random_f(rng, n, -1, 1), logit = random_f(rng, n, -4, 4);
+    const auto v_s = random_f(rng, n * 3, -100, 100), v_o = random_f(rng, n);
+    auto d_s0 = up(s0), d_ls = up(ls), d_logit = up(logit), d_vs = up(v_s), d_vo = up(v_o);
+    ocl::DeviceBuffer<float> s, o, v_ls, v_logit;
+    heads.explicit_gaussians(queue_, d_s0, d_ls, d_logit, n, s, o);
+    heads.explicit_gaussians_backward(queue_, d_s0, d_ls, d_logit, n, d_vs, d_vo, v_ls, v_logit);
+    Vec ws, wo, wvl, wvo;
+    ref::explicit_forward(to_d(s0), to_d(ls), to_d(logit), ws, wo);
+    ref::explicit_vjp(to_d(s0), to_d(ls), to_d(logit), to_d(v_s), to_d(v_o), wvl, wvo);
+    expect_near(s.read(queue_), ws, 1e-9, 1e-5, "explicit scales");
+    expect_near(o.read(queue_), wo, 1e-6, 1e-5, "explicit opacity");
+    expect_near(v_ls.read(queue_), wvl, 1e-6, 1e-4, "explicit v_log_scales");
+    expect_near(v_logit.read(queue_), wvo, 1e-7, 1e-5, "explicit v_logits");
+    if (n != 1) continue;
+    // L = Σ v_s · s + Σ v_o · o, in double.
+    auto loss = [&](double l, double z) {
+      Vec a, b;
+      ref::explicit_forward(to_d(s0), {l}, {z}, a, b);
+      double L = 0;
+      for (int c = 0; c < 3; ++c) L += v_s[c] * a[c];
+      return L + v_o[0] * b[0];
+    };
+    const double h = 1e-6;
+    EXPECT_NEAR(wvl[0], (loss(ls[0] + h, logit[0]) - loss(ls[0] - h, logit[0])) / (2 * h), 1e-6 * (1 + std::abs(wvl[0])));
+    EXPECT_NEAR(wvo[0], (loss(ls[0], logit[0] + h) - loss(ls[0], logit[0] - h)) / (2 * h), 1e-6 * (1 + std::abs(wvo[0])));
+  }
+  ocl::DeviceBuffer<float> b(ctx_, 2), o, s;
+  EXPECT_THROW(heads.explicit_gaussians(queue_, b, b, b, 1, s, o), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace handsplat::test

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -103,6 +104,41 @@ Agent::Agent(ocl::Context& ctx, ocl::Queue& q, const models::AgentInit& init, co
     geo_y_.resize(geo_layers_.size());
   }
   ones_ = ocl::DeviceBuffer<float>(ctx, q, std::span<const float>(std::vector<float>(n_, config.opacity)));
+  if (config.explicit_gaussians) {
+    if (init.joints > 0 || config.learn_geometry)
+      throw std::invalid_argument("AgentConfig.explicit_gaussians: objects only (joints = 0), without learn_geometry");
+    const float o = std::clamp(config.opacity, 0.01f, 0.99f);
+    log_scales = ocl::DeviceBuffer<float>(ctx, q, std::span<const float>(std::vector<float>(n_, 0.f)));
+    opacity_logits =
+        ocl::DeviceBuffer<float>(ctx, q, std::span<const float>(std::vector<float>(n_, std::log(o / (1.f - o)))));
+  }
+}
+
+GaussianRows Agent::gaussian_rows(ocl::Queue& q) const {
+  if (!config_.explicit_gaussians) throw std::logic_error("Agent::gaussian_rows: the agent is not explicit");
+  return {n_, means.read(q), quats0_.read(q), scales0_.read(q), log_scales.read(q), opacity_logits.read(q)};
+}
+
+void Agent::set_gaussians(ocl::Queue& q, const GaussianRows& r) {
+  if (!config_.explicit_gaussians) throw std::logic_error("Agent::set_gaussians: the agent is not explicit");
+  const size_t n = r.count;
+  if (n < 1 || r.means.size() != n * 3 || r.quats.size() != n * 4 || r.scales.size() != n * 3 ||
+      r.log_scales.size() != n || r.opacity_logits.size() != n)
+    throw std::invalid_argument(fmt::format(
+        "Agent::set_gaussians: {} Gaussians with {} mean, {} quat, {} scale, {} log-scale and {} opacity floats", n,
+        r.means.size(), r.quats.size(), r.scales.size(), r.log_scales.size(), r.opacity_logits.size()));
+  for (const auto* v : {&r.means, &r.quats, &r.scales, &r.log_scales, &r.opacity_logits})
+    for (float x : *v)
+      if (!std::isfinite(x)) throw std::invalid_argument("Agent::set_gaussians: a value is not finite");
+  n_ = n;
+  means = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(r.means));
+  quats0_ = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(r.quats));
+  scales0_ = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(r.scales));
+  log_scales = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(r.log_scales));
+  opacity_logits = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(r.opacity_logits));
+  weights0_ = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(std::vector<float>(n_, 1.f)));
+  ones_ = ocl::DeviceBuffer<float>(ctx_, q, std::span<const float>(std::vector<float>(n_, config_.opacity)));
+  Ad_.clear();  // the next backward needs a forward at the new count
 }
 
 void Agent::run_mlp(ocl::Queue& q, std::vector<Dense>& layers, std::vector<AgentLayer>& params,
@@ -140,6 +176,11 @@ void Agent::forward(ocl::Queue& q, const std::vector<double>& transforms, Device
     w = &lbs_;
   }
   const ocl::DeviceBuffer<float>*x = &means, *qq = &quats0_, *ss = &scales0_;
+  if (config_.explicit_gaussians) {
+    out.opacities.resize(ctx_, n_);
+    heads_.explicit_gaussians(q, scales0_, log_scales, opacity_logits, n_, sx_, out.opacities);
+    ss = &sx_;
+  }
   if (!geo_layers_.empty()) {
     run_mlp(q, geo_layers_, geometry, geo_z_, geo_y_);
     heads_.geometry(q, geo_y_.back(), means, quats0_, scales0_, n_, xc_, qc_, sc_);
@@ -148,6 +189,7 @@ void Agent::forward(ocl::Queue& q, const std::vector<double>& transforms, Device
     ss = &sc_;
   }
   pose_.forward(q, K_, A_, Q_, scale_, *x, *qq, *ss, *w, n_, out.means, out.quats, out.scales);
+  if (config_.explicit_gaussians) return;
   out.opacities.resize(ctx_, n_);
   ocl::guarded([&] { q.get().enqueueCopyBuffer(ones_.get(), out.opacities.get(), 0, 0, n_ * sizeof(float)); });
 }
@@ -179,6 +221,13 @@ void Agent::backward(ocl::Queue& q, const DeviceGaussianGrads& v, AgentGrads& g,
   PoseGradBuffers pg;
   const bool geo = !geo_layers_.empty();
   pose_.backward(q, K_, scale_, geo ? xc_ : means, geo ? qc_ : quats0_, w, n_, v.means, v.quats, v.scales, pg);
+  if (config_.explicit_gaussians) {
+    // pg.scales and pg.q are dL/d(the pose's inputs): s0 exp(ℓ) and the learned rotations themselves.
+    heads_.explicit_gaussians_backward(q, scales0_, log_scales, opacity_logits, n_, pg.scales, v.opacities,
+                                       g.log_scales, g.opacity_logits);
+    g.quats.resize(ctx_, n_ * 4);
+    ocl::guarded([&] { q.get().enqueueCopyBuffer(pg.q.get(), g.quats.get(), 0, 0, n_ * 4 * sizeof(float)); });
+  }
   // Appearance path.
   heads_.sigmoid_backward(q, app_y_.back(), n_, 3, v.colors, v_raw_);
   back_mlp(q, app_layers_, appearance, app_z_, app_y_, v_raw_, g.appearance, v_feats_);

@@ -221,6 +221,37 @@ Heads::Heads(ocl::Context& ctx) : ctx_(ctx) {
   softmax_bwd_ = ocl::Kernel(prog, "head_softmax_backward");
   geometry_ = ocl::Kernel(prog, "head_geometry");
   geometry_bwd_ = ocl::Kernel(prog, "head_geometry_backward");
+  explicit_ = ocl::Kernel(prog, "head_explicit");
+  explicit_bwd_ = ocl::Kernel(prog, "head_explicit_backward");
+}
+
+void Heads::explicit_gaussians(ocl::Queue& q, const ocl::DeviceBuffer<float>& s0, const ocl::DeviceBuffer<float>& ls,
+                               const ocl::DeviceBuffer<float>& logit, size_t n, ocl::DeviceBuffer<float>& scales,
+                               ocl::DeviceBuffer<float>& opacity) {
+  need(s0.size(), n * 3, "Heads::explicit_gaussians: s0");
+  need(ls.size(), n, "Heads::explicit_gaussians: log scales");
+  need(logit.size(), n, "Heads::explicit_gaussians: opacity logits");
+  scales.resize(ctx_, n * 3);
+  opacity.resize(ctx_, n);
+  explicit_.args(static_cast<cl_uint>(n), s0.get(), ls.get(), logit.get(), scales.get(), opacity.get());
+  q.launch(explicit_, cl::NDRange(ocl::round_up(n, kGroup)), cl::NDRange(kGroup));
+}
+
+void Heads::explicit_gaussians_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& s0,
+                                        const ocl::DeviceBuffer<float>& ls, const ocl::DeviceBuffer<float>& logit,
+                                        size_t n, const ocl::DeviceBuffer<float>& v_s,
+                                        const ocl::DeviceBuffer<float>& v_o, ocl::DeviceBuffer<float>& v_ls,
+                                        ocl::DeviceBuffer<float>& v_logit) {
+  need(s0.size(), n * 3, "Heads::explicit_gaussians_backward: s0");
+  need(ls.size(), n, "Heads::explicit_gaussians_backward: log scales");
+  need(logit.size(), n, "Heads::explicit_gaussians_backward: opacity logits");
+  need(v_s.size(), n * 3, "Heads::explicit_gaussians_backward: v_s");
+  need(v_o.size(), n, "Heads::explicit_gaussians_backward: v_o");
+  v_ls.resize(ctx_, n);
+  v_logit.resize(ctx_, n);
+  explicit_bwd_.args(static_cast<cl_uint>(n), s0.get(), ls.get(), logit.get(), v_s.get(), v_o.get(), v_ls.get(),
+                     v_logit.get());
+  q.launch(explicit_bwd_, cl::NDRange(ocl::round_up(n, kGroup)), cl::NDRange(kGroup));
 }
 
 void Heads::geometry(ocl::Queue& q, const ocl::DeviceBuffer<float>& raw, const ocl::DeviceBuffer<float>& mu,

@@ -261,4 +261,28 @@ void softmax_vjp(int n, int K, const std::vector<double>& raw, const std::vector
   }
 }
 
+void explicit_forward(const std::vector<double>& s0, const std::vector<double>& ls, const std::vector<double>& logit,
+                      std::vector<double>& s, std::vector<double>& o) {
+  const size_t n = ls.size();
+  s.assign(n * 3, 0.0);
+  o.assign(n, 0.0);
+  for (size_t g = 0; g < n; ++g) {
+    for (int c = 0; c < 3; ++c) s[g * 3 + c] = s0[g * 3 + c] * std::exp(ls[g]);
+    o[g] = 1.0 / (1.0 + std::exp(-logit[g]));
+  }
+}
+
+void explicit_vjp(const std::vector<double>& s0, const std::vector<double>& ls, const std::vector<double>& logit,
+                  const std::vector<double>& v_s, const std::vector<double>& v_o, std::vector<double>& v_ls,
+                  std::vector<double>& v_logit) {
+  const size_t n = ls.size();
+  v_ls.assign(n, 0.0);
+  v_logit.assign(n, 0.0);
+  for (size_t g = 0; g < n; ++g) {
+    for (int c = 0; c < 3; ++c) v_ls[g] += v_s[g * 3 + c] * s0[g * 3 + c] * std::exp(ls[g]);
+    const double o = 1.0 / (1.0 + std::exp(-logit[g]));
+    v_logit[g] = v_o[g] * o * (1 - o);
+  }
+}
+
 }  // namespace handsplat::ref

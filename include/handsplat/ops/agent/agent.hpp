@@ -25,6 +25,11 @@ struct AgentConfig {
   bool learn_geometry = false;  // paper mode: decode (δq, δs, δx); false = the released code's fixed geometry
   std::vector<int> geometry = {128, 128};  // hidden widths, then the 10-wide geometry head
   float opacity = 1.f;                     // constant opacity (released code: 1 for hands)
+  // Objects only (K = 1), not with learn_geometry: each Gaussian's rotation, one log scale ℓ (all three
+  // axes, s = s0 exp(ℓ)) and opacity logit are learned tensors (3DGS's parameters; the triplane still
+  // decodes colour), and set_gaussians() may change the count (densification, train/densify.hpp).
+  // The opacities start at min(opacity, 0.99).
+  bool explicit_gaussians = false;
   unsigned seed = 1;                       // weight initialisation
   float box_margin = 0.1f;                 // triplane box = init bounding box grown by this fraction
 };
@@ -38,6 +43,18 @@ struct AgentGrads {
   ocl::DeviceBuffer<float> planes;  // [3, R, R, C]
   std::vector<AgentLayer> appearance, deformation, geometry;
   std::vector<double> transforms;  // dL/dA_k [K, 12] with the rotation path folded in (models::fold_quat_grads)
+  // AgentConfig::explicit_gaussians: dL/d(rotations [n, 4], log_scales [n], opacity_logits [n]).
+  ocl::DeviceBuffer<float> quats, log_scales, opacity_logits;
+};
+
+// Every per-Gaussian row of an explicit agent, as set_gaussians takes them (host copies).
+struct GaussianRows {
+  size_t count = 0;
+  std::vector<float> means;           // [n, 3] canonical centres
+  std::vector<float> quats;           // [n, 4] (w, x, y, z), learned rotations
+  std::vector<float> scales;          // [n, 3] base scales s0 (the initial disc; split children's own)
+  std::vector<float> log_scales;      // [n] ℓ
+  std::vector<float> opacity_logits;  // [n]
 };
 
 class Agent {
@@ -53,6 +70,16 @@ class Agent {
   ocl::DeviceBuffer<float> means;   // μ [n, 3] canonical
   ocl::DeviceBuffer<float> planes;  // [3, R, R, C]
   std::vector<AgentLayer> appearance, deformation, geometry;
+  // AgentConfig::explicit_gaussians (else empty): ℓ [n] and opacity logits [n]; the rotations are rotations().
+  ocl::DeviceBuffer<float> log_scales, opacity_logits;
+  ocl::DeviceBuffer<float>& rotations() { return quats0_; }  // [n, 4]: learned when explicit, else fixed
+  bool explicit_gaussians() const { return config_.explicit_gaussians; }
+
+  // Explicit agents: the per-Gaussian rows, and a new set of them (any count >= 1; the triplane,
+  // decoders and their boxes stay). Throws std::logic_error on an agent that is not explicit and
+  // std::invalid_argument on inconsistent sizes or a non-finite value.
+  GaussianRows gaussian_rows(ocl::Queue& q) const;
+  void set_gaussians(ocl::Queue& q, const GaussianRows& rows);
 
   // Poses with transforms [K, 12] (hands: HandOutput::transforms; objects: models::rigid_transform(Φ, Γ, s)).
   void forward(ocl::Queue& q, const std::vector<double>& transforms, DeviceGaussians& out);
@@ -93,6 +120,7 @@ class Agent {
   ocl::DeviceBuffer<float> feats_, lbs_, v_raw_, v_feats_, v_feats2_, v_mlp_a_, v_mlp_b_, v_means_tri_;
   // Geometry head: xc_ [n, 3], qc_ [n, 4], sc_ [n, 3] the corrected canonical Gaussians, v_raw_geo_ [10, n_pad].
   ocl::DeviceBuffer<float> xc_, qc_, sc_, v_raw_geo_, v_feats3_;
+  ocl::DeviceBuffer<float> sx_;  // explicit: s0 exp(ℓ) [n, 3] of the last forward
   // Per layer: z [out, n_pad] the pre-activation, y [out, n_pad] the output.
   std::vector<ocl::DeviceBuffer<float>> app_z_, app_y_, def_z_, def_y_, geo_z_, geo_y_;
   std::vector<float> A_, Q_;     // [K, 12], [K, 4] of the last forward, as the pose kernel takes them

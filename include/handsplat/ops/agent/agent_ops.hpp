@@ -127,10 +127,20 @@ class Heads {
   void geometry_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& raw, const ocl::DeviceBuffer<float>& s0,
                          size_t n, const ocl::DeviceBuffer<float>& v_x, const ocl::DeviceBuffer<float>& v_q,
                          const ocl::DeviceBuffer<float>& v_s, ocl::DeviceBuffer<float>& v_raw);
+  // Explicit per-Gaussian parameters (rows): s = s0 exp(ℓ) on every axis, opacity = sigmoid(logit);
+  // s0 [n, 3], ls [n], logit [n] -> scales [n, 3], opacity [n].
+  void explicit_gaussians(ocl::Queue& q, const ocl::DeviceBuffer<float>& s0, const ocl::DeviceBuffer<float>& ls,
+                          const ocl::DeviceBuffer<float>& logit, size_t n, ocl::DeviceBuffer<float>& scales,
+                          ocl::DeviceBuffer<float>& opacity);
+  // v_ls [n], v_logit [n] from dL/dscales [n, 3] and dL/dopacity [n].
+  void explicit_gaussians_backward(ocl::Queue& q, const ocl::DeviceBuffer<float>& s0,
+                                   const ocl::DeviceBuffer<float>& ls, const ocl::DeviceBuffer<float>& logit, size_t n,
+                                   const ocl::DeviceBuffer<float>& v_s, const ocl::DeviceBuffer<float>& v_o,
+                                   ocl::DeviceBuffer<float>& v_ls, ocl::DeviceBuffer<float>& v_logit);
 
  private:
   ocl::Context& ctx_;
-  ocl::Kernel sigmoid_, sigmoid_bwd_, softmax_, softmax_bwd_, geometry_, geometry_bwd_;
+  ocl::Kernel sigmoid_, sigmoid_bwd_, softmax_, softmax_bwd_, geometry_, geometry_bwd_, explicit_, explicit_bwd_;
 };
 
 }  // namespace handsplat::ops

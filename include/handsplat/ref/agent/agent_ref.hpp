@@ -76,5 +76,11 @@ std::vector<double> softmax_forward(int n, int K, const std::vector<double>& raw
                                     double tau);
 void softmax_vjp(int n, int K, const std::vector<double>& raw, const std::vector<double>& prior, double tau,
                  const std::vector<double>& v_out, std::vector<double>& v_raw);
+// Explicit per-Gaussian scale and opacity: s = s0 · exp(ℓ) on all three axes, o = sigmoid(logit).
+void explicit_forward(const std::vector<double>& s0, const std::vector<double>& ls, const std::vector<double>& logit,
+                      std::vector<double>& s, std::vector<double>& o);
+void explicit_vjp(const std::vector<double>& s0, const std::vector<double>& ls, const std::vector<double>& logit,
+                  const std::vector<double>& v_s, const std::vector<double>& v_o, std::vector<double>& v_ls,
+                  std::vector<double>& v_logit);
 
 }  // namespace handsplat::ref
