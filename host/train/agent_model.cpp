@@ -100,7 +100,9 @@ std::vector<double> AgentModel::frame_gradient(int t, const std::vector<double>&
 }
 
 std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> AgentModel::buffers() {
-  std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> out = {{"means", &net.means}, {"planes", &net.planes}};
+  // An explicit agent's rows (means among them) are saved and loaded as ops::GaussianRows.
+  std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> out = {{"planes", &net.planes}};
+  if (!net.explicit_gaussians()) out.insert(out.begin(), {"means", &net.means});
   for (auto [prefix, layers] :
        {std::pair{"appearance", &net.appearance}, {"deformation", &net.deformation}, {"geometry", &net.geometry}})
     for (size_t l = 0; l < layers->size(); ++l) {
@@ -111,8 +113,13 @@ std::vector<std::pair<std::string, ocl::DeviceBuffer<float>*>> AgentModel::buffe
 }
 
 std::vector<NamedTensor> AgentModel::tensors() {
-  std::vector<NamedTensor> out = {{"means", &net.means, &grads.means, true},
+  std::vector<NamedTensor> out = {{"means", &net.means, &grads.means, true, 3},
                                   {"planes", &net.planes, &grads.planes, false}};
+  if (net.explicit_gaussians()) {
+    out.push_back({"rotations", &net.rotations(), &grads.quats, false, 4});
+    out.push_back({"log_scales", &net.log_scales, &grads.log_scales, false, 1});
+    out.push_back({"opacity_logits", &net.opacity_logits, &grads.opacity_logits, false, 1});
+  }
   auto add = [&](const char* prefix, std::vector<ops::AgentLayer>& params, std::vector<ops::AgentLayer>& g) {
     g.resize(params.size());
     for (size_t l = 0; l < params.size(); ++l) {
@@ -130,9 +137,28 @@ void AgentModel::save(ocl::Queue& q, io::TensorArchive& archive) const {
   auto* self = const_cast<AgentModel*>(this);  // buffers() only hands out pointers; nothing is modified
   for (auto& [name, buf] : self->buffers()) archive.put(this->name() + "/" + name, buf->read(q));
   archive.put(name() + "/track", track.values);
+  if (net.explicit_gaussians()) {
+    const std::string p = name() + "/";
+    auto r = net.gaussian_rows(q);
+    archive.put(p + "count", std::vector<int64_t>{static_cast<int64_t>(r.count)});
+    archive.put(p + "means", std::move(r.means));
+    archive.put(p + "rotations", std::move(r.quats));
+    archive.put(p + "base_scales", std::move(r.scales));
+    archive.put(p + "log_scales", std::move(r.log_scales));
+    archive.put(p + "opacity_logits", std::move(r.opacity_logits));
+  }
 }
 
 void AgentModel::load(ocl::Queue& q, const io::TensorArchive& archive) {
+  if (net.explicit_gaussians()) {
+    const std::string p = name() + "/";
+    const int64_t count = archive.ints(p + "count", 1)[0];
+    if (count < 1) throw std::runtime_error(fmt::format("checkpoint: '{}count' is {}, expected >= 1", p, count));
+    const size_t n = static_cast<size_t>(count);
+    net.set_gaussians(q, {n, archive.floats(p + "means", n * 3), archive.floats(p + "rotations", n * 4),
+                          archive.floats(p + "base_scales", n * 3), archive.floats(p + "log_scales", n),
+                          archive.floats(p + "opacity_logits", n)});
+  }
   for (auto& [name, buf] : buffers()) buf->write(q, archive.floats(this->name() + "/" + name, buf->size()));
   track.values = archive.doubles(name() + "/track", track.values.size());
 }

@@ -51,6 +51,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("agents.geometry", c.agents.geometry);
   v("agents.learn_geometry", c.agents.learn_geometry);
   v("agents.object_learn_geometry", c.agents.object_learn_geometry);
+  v("agents.object_explicit", c.agents.object_explicit);
   v("agents.learn_lbs", c.agents.learn_lbs);
   v("agents.lbs_temperature", c.agents.lbs_temperature);
   v("agents.opacity", c.agents.opacity);
@@ -60,6 +61,16 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.lr_network", c.single.lr_network);
   v("single.lr_planes", c.single.lr_planes);
   v("single.lr_deformation", c.single.lr_deformation);
+  v("single.lr_rotation", c.single.lr_rotation);
+  v("single.lr_log_scale", c.single.lr_log_scale);
+  v("single.lr_opacity", c.single.lr_opacity);
+  v("single.densify.every", c.single.densify.every);
+  v("single.densify.from", c.single.densify.from);
+  v("single.densify.until", c.single.densify.until);
+  v("single.densify.grad_threshold", c.single.densify.grad_threshold);
+  v("single.densify.percent_dense", c.single.densify.percent_dense);
+  v("single.densify.min_opacity", c.single.densify.min_opacity);
+  v("single.densify.max_gaussians", c.single.densify.max_gaussians);
   v("single.lr_frame", c.single.lr_frame);
   v("single.lr_frame_final", c.single.lr_frame_final);
   v("single.learn_frame_params", c.single.learn_frame_params);
@@ -422,6 +433,9 @@ void validate(const TrainConfig& c, const std::string& source) {
                          {"single.lr_network", c.single.lr_network},
                          {"single.lr_planes", c.single.lr_planes},
                          {"single.lr_deformation", c.single.lr_deformation},
+                         {"single.lr_rotation", c.single.lr_rotation},
+                         {"single.lr_log_scale", c.single.lr_log_scale},
+                         {"single.lr_opacity", c.single.lr_opacity},
                          {"single.lr_frame", c.single.lr_frame},
                          {"joint.lr_transl", c.joint.lr_transl},
                          {"joint.lr_global_orient", c.joint.lr_global_orient}})
@@ -454,6 +468,28 @@ void validate(const TrainConfig& c, const std::string& source) {
       bad.push_back(fmt::format("'{}.background' is \"{}\", expected \"black\" or \"random\"", stage, *background));
     if (*norm != "image" && *norm != "mask")
       bad.push_back(fmt::format("'{}.loss_normalization' is \"{}\", expected \"image\" or \"mask\"", stage, *norm));
+  }
+  {
+    const auto& d = c.single.densify;
+    non_negative("single.densify.every", d.every);
+    non_negative("single.densify.from", d.from);
+    if (d.until < d.from)
+      bad.push_back(fmt::format("'single.densify.until' is {}, expected >= single.densify.from ({})", d.until, d.from));
+    positive("single.densify.grad_threshold", d.grad_threshold);
+    positive("single.densify.percent_dense", d.percent_dense);
+    if (!(d.min_opacity >= 0 && d.min_opacity < 1))
+      bad.push_back(fmt::format("'single.densify.min_opacity' is {}, expected in [0, 1)", d.min_opacity));
+    if (d.max_gaussians < 1)
+      bad.push_back(fmt::format("'single.densify.max_gaussians' is {}, expected >= 1", d.max_gaussians));
+    else if (d.every > 0 && d.max_gaussians < c.agents.object_gaussians)
+      bad.push_back(fmt::format("'single.densify.max_gaussians' is {}, expected >= agents.object_gaussians ({})",
+                                d.max_gaussians, c.agents.object_gaussians));
+    if (d.every > 0 && !c.agents.object_explicit)
+      bad.push_back("'single.densify.every' is > 0, which needs 'agents.object_explicit' true");
+    if (c.agents.object_explicit && (c.agents.learn_geometry || c.agents.object_learn_geometry))
+      bad.push_back(
+          "'agents.object_explicit' is true with 'agents.learn_geometry' or 'agents.object_learn_geometry': the "
+          "object learns its geometry either explicitly or through the decoder, not both");
   }
   non_negative("single.lbs_target_every", c.single.lbs_target_every);
   non_negative("single.frame_params_from", c.single.frame_params_from);

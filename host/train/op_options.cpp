@@ -29,6 +29,7 @@ ops::AgentConfig agent_config(const AgentsConfig& a, uint64_t seed, int agent, b
   c.deformation = a.deformation;
   c.geometry = a.geometry;
   c.learn_geometry = a.learn_geometry || (!hand && a.object_learn_geometry);
+  c.explicit_gaussians = !hand && a.object_explicit;
   c.learn_lbs = hand && a.learn_lbs;
   c.lbs_temperature = static_cast<float>(a.lbs_temperature);
   c.opacity = static_cast<float>(a.opacity);

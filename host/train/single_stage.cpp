@@ -15,6 +15,7 @@
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/train/checkpoint_key.hpp"
+#include "handsplat/train/densify.hpp"
 #include "handsplat/train/frame_optimizer.hpp"
 #include "handsplat/train/image_terms.hpp"
 #include "handsplat/train/occlusion_band.hpp"
@@ -53,6 +54,9 @@ class SingleJob {
       adams_.push_back(std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{t.name, 0, t.param->size(), lr}},
                                                    t.param->size()));
     }
+    set_explicit_rates(tensors_, adams_, cfg_.single);
+    if (!spec.is_hand() && cfg_.single.densify.every > 0)
+      densify_.emplace(cfg_.single.densify, cfg_.seed, densify_extent(spec), model_.size());
     track_adam_.m.assign(model_.track.values.size(), 0.0);
     track_adam_.v.assign(model_.track.values.size(), 0.0);
     if (const double lr = cfg_.single.lr_frame_shared; lr > 0) {
@@ -130,6 +134,7 @@ class SingleJob {
     images_.report(images_.evaluate(q_, frame_, targets_, background, H, W, v_color_, v_alpha_), 1.0, report);
     const ocl::DeviceBuffer<float>* v_alpha = images_.has_silhouette() ? &v_alpha_ : nullptr;
     raster_.backward(q_, gauss_, frame_, v_color_, v_alpha, nullptr, ggrads_);
+    if (densify_) densify_->accumulate(q_, frame_, model_.size(), it);
     const size_t n = model_.size();
     report.add("color", reg_.color_loss(q_, gauss_.colors, n, 3, static_cast<float>(w.color), ggrads_.colors), w.color);
     report.add("scale", reg_.scale_loss(q_, gauss_.scales, n, static_cast<float>(w.scale), ggrads_.scales), w.scale);
@@ -194,6 +199,11 @@ class SingleJob {
                                 &prior_grad);
       }
     }
+    if (densify_ && densify_->due(it)) {
+      const auto plan = densify_->run(ctx_, q_, model_, tensors_, adams_, it);
+      shared_.progress->message(fmt::format("[{}] densified after iteration {}: {} cloned, {} split, {} pruned, {} Gaussians",
+                                            series_, it, plan.cloned, plan.split, plan.pruned, plan.size()));
+    }
     return report;
   }
 
@@ -214,6 +224,7 @@ class SingleJob {
       std::copy(row_steps_.begin(), row_steps_.end(), rows.begin());
       a.put(p + "track_adam/row_steps", rows);
     }
+    if (densify_) densify_->save(a, p);
     if (cfg_.single.lr_frame_shared > 0) {
       a.put(p + "shared_adam/m", shared_adam_.m);
       a.put(p + "shared_adam/v", shared_adam_.v);
@@ -231,7 +242,9 @@ class SingleJob {
     const io::TensorArchive a = io::read_tensor_archive(path);
     check_resume_key(a, path, single_stage_key(cfg_), "single", model_.name());
     model_.load(q_, a);
+    resize_adams(ctx_, tensors_, adams_);  // the checkpoint's Gaussian count may differ (densification)
     const std::string p = model_.name() + "/";
+    if (densify_) densify_->load(a, p, model_.size());
     for (size_t i = 0; i < tensors_.size(); ++i) {
       const size_t n = tensors_[i].param->size();
       adams_[i]->restore(q_, a.floats(p + "adam/" + tensors_[i].name + "/m", n),
@@ -267,6 +280,7 @@ class SingleJob {
   ops::DeviceSum sum_;
   ops::LogLinearSchedule schedule_, frame_schedule_;
   std::optional<ops::LogLinearSchedule> shared_schedule_;  // set when single.lr_frame_shared > 0
+  std::optional<Densifier> densify_;                       // the object with single.densify.every > 0
   std::vector<NamedTensor> tensors_;
   std::vector<std::unique_ptr<ops::Adam>> adams_;
   HostAdamState track_adam_;

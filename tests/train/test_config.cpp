@@ -94,6 +94,43 @@ TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
   refused({{"agents", {{"object_learn_geometry", 1}}}}, "agents.object_learn_geometry");
 }
 
+TEST(TrainConfig, RefusesBadDensifyValuesByName) {
+  auto refused = [](const nlohmann::json& j, const std::string& field) {
+    try {
+      config_from_json(j, "cfg.json");
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("cfg.json"), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "accepted " << j.dump();
+  };
+  const nlohmann::json on = {{"object_explicit", true}};
+  auto densify = [&](const nlohmann::json& d) {
+    return nlohmann::json{{"profile", "fast"}, {"agents", on}, {"single", {{"densify", d}}}};
+  };
+  refused(densify({{"every", -1}}), "single.densify.every");
+  refused(densify({{"every", 1.5}}), "single.densify.every");
+  refused(densify({{"from", -1}}), "single.densify.from");
+  refused(densify({{"every", 50}, {"from", 300}, {"until", 100}}), "single.densify.until");
+  refused(densify({{"grad_threshold", 0.0}}), "single.densify.grad_threshold");
+  refused(densify({{"grad_threshold", "big"}}), "single.densify.grad_threshold");
+  refused(densify({{"percent_dense", -0.01}}), "single.densify.percent_dense");
+  refused(densify({{"min_opacity", 1.0}}), "single.densify.min_opacity");
+  refused(densify({{"min_opacity", -0.1}}), "single.densify.min_opacity");
+  refused(densify({{"max_gaussians", 0}}), "single.densify.max_gaussians");
+  refused(densify({{"every", 50}, {"until", 500}, {"max_gaussians", 100}}), "single.densify.max_gaussians");
+  refused(densify({{"bogus", 1}}), "single.densify.bogus");
+  refused({{"profile", "fast"}, {"single", {{"densify", {{"every", 50}, {"until", 500}}}}}}, "agents.object_explicit");
+  refused({{"agents", {{"object_explicit", true}, {"object_learn_geometry", true}}}}, "agents.object_explicit");
+  refused({{"agents", {{"object_explicit", "yes"}}}}, "agents.object_explicit");
+  refused({{"single", {{"lr_opacity", 0.0}}}}, "single.lr_opacity");
+  refused({{"single", {{"lr_rotation", -1e-3}}}}, "single.lr_rotation");
+  refused({{"single", {{"lr_log_scale", 0.0}}}}, "single.lr_log_scale");
+  // Accepted: the switch with a schedule inside the stage.
+  EXPECT_NO_THROW(config_from_json(densify({{"every", 50}, {"from", 100}, {"until", 400}}), "cfg.json"));
+}
+
 TEST(TrainConfig, RoundTripsEveryProfile) {
   for (const auto& name : train::profile_names()) {
     const auto c = profile_config(name);

@@ -55,6 +55,7 @@ struct NamedTensor {
   ocl::DeviceBuffer<float>* param;
   const ocl::DeviceBuffer<float>* grad;
   bool is_means = false;  // takes the centres' schedule instead of the network rate
+  size_t row_width = 0;   // floats per Gaussian of a per-Gaussian tensor [n, w]; 0 = not per Gaussian
 };
 
 class AgentModel {
@@ -75,7 +76,8 @@ class AgentModel {
   // Learnable tensors with the gradients of the last net.backward into grads.
   std::vector<NamedTensor> tensors();
 
-  // Device tensors and track into / out of a checkpoint, names prefixed "<agent>/".
+  // Device tensors and track into / out of a checkpoint, names prefixed "<agent>/". An explicit
+  // object's rows go with their count, and load() takes the archive's count (densification).
   void save(ocl::Queue& q, io::TensorArchive& archive) const;
   void load(ocl::Queue& q, const io::TensorArchive& archive);
 

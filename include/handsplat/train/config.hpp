@@ -55,9 +55,26 @@ struct AgentsConfig {
   // The object alone decodes rotation, scale and offset (the released code learns the object's
   // geometry and keeps the hands' fixed); learn_geometry true turns it on for every agent.
   bool object_learn_geometry = false;
+  // The object's rotation, one log scale (all three axes) and opacity are learned per Gaussian
+  // (3DGS's parameters; ops::AgentConfig::explicit_gaussians), which single.densify needs. Not with
+  // learn_geometry or object_learn_geometry.
+  bool object_explicit = false;
   bool learn_lbs = true;
   double lbs_temperature = 1.0;
   double opacity = 1.0;  // constant opacity of every Gaussian (the released code's hands)
+};
+
+// 3DGS densification of the object in stage 1 (train/densify.hpp). The released code (On-JungWoan/BIGS,
+// cfg_files/arctic.yaml obj.*): every 600 iterations from 3000 until 15000 of the object's 30K,
+// threshold 2e-4, cap 2e5.
+struct DensifyConfig {
+  int every = 0;                 // iterations between passes; 0 = off
+  int from = 0;                  // a pass runs after iteration it when from < it + 1 <= until
+  int until = 0;                 // and (it + 1) % every == 0; gradients are accumulated until then
+  double grad_threshold = 2e-4;  // mean view-space gradient norm (NDC units, as 3DGS) that selects
+  double percent_dense = 0.01;   // clone at largest scale <= this x the object's half box diagonal, else split
+  double min_opacity = 0.005;    // prune below (0 = never)
+  int max_gaussians = 200000;    // cap on the object's count
 };
 
 struct SingleStageConfig {
@@ -67,6 +84,12 @@ struct SingleStageConfig {
   double lr_network = 1e-4;      // the appearance (and geometry) decoder weights
   double lr_planes = 1e-4;       // the triplane planes (the released code's "vembed")
   double lr_deformation = 1e-4;  // the LBS decoder weights (hands)
+  // agents.object_explicit: the rates of the object's rotations, log scales and opacity logits (the
+  // released code's per-Gaussian rates, cfg_files/arctic.yaml obj.lr rotation, scaling, opacity).
+  double lr_rotation = 1e-3;
+  double lr_log_scale = 5e-3;
+  double lr_opacity = 5e-2;
+  DensifyConfig densify;
   double lr_frame = 1e-4;        // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
   // When > 0, the per-frame rate decays log-linearly from lr_frame to this over the stage (large
   // corrections early, a still pose at the end); 0 = constant.
