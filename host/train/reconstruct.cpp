@@ -222,6 +222,8 @@ nlohmann::json reconstruct(const ReconstructOptions& o) {
     throw;
   }
   for (size_t i = 0; i < specs.size(); ++i) agents[i]->load(q, io::read_tensor_archive(ckpts[i]));
+  // Each agent's Gaussians after stage 1 (the object's change under single.densify).
+  for (size_t i = 0; i < specs.size(); ++i) summary["gaussians"][specs[i].name()] = agents[i]->size();
   timings["single_seconds"] = single.seconds;
   record_psnr("single", masked_psnr_of_sequence(ctx, q, seq, ptrs, cfg, out, "single"));
   auto object_points = [&] {

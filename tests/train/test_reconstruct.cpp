@@ -171,6 +171,39 @@ TEST_F(Reconstruct, ResumedRunGivesTheSameBitsAsAnUninterruptedOne) {
   EXPECT_EQ(s["metrics"]["joint"]["cd_h"], (*summary_)["metrics"]["joint"]["cd_h"]);
 }
 
+// The object densified (passes after iterations 2, 5 and 8; a low threshold so every pass adds rows):
+// its count changes between checkpoints, and a run stopped mid-interval and resumed gives the bits of
+// an uninterrupted one, in parallel or in sequence.
+train::TrainConfig densified_config() {
+  auto c = tiny_config();
+  c.agents.object_explicit = true;
+  c.single.densify.every = 3;
+  c.single.densify.from = 0;
+  c.single.densify.until = 10;
+  c.single.densify.grad_threshold = 1e-7;
+  c.single.densify.max_gaussians = 700;
+  return c;
+}
+
+TEST_F(Reconstruct, DensifiedObjectResumesToTheSameBits) {
+  const fs::path ref = dir_->path() / "densified", out = dir_->path() / "densified-resumed";
+  const auto s = train::reconstruct(options(ref, densified_config()));
+  const int count = s["gaussians"]["object"].get<int>();
+  EXPECT_GT(count, 512);
+  EXPECT_LE(count, 700);
+  EXPECT_EQ(s["gaussians"]["right"].get<int>(), 512);  // hands are never densified
+  auto o = options(out, densified_config());
+  o.config.parallel = false;
+  o.stop_after = 7;  // after the passes at 2 and 5, with statistics of 6 and 7 accumulated
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  o.resume = true;
+  o.stop_after = -1;
+  const auto r = train::reconstruct(o);
+  EXPECT_EQ(r["gaussians"]["object"].get<int>(), count);
+  expect_same_checkpoints(ref, out);
+  EXPECT_EQ(r["metrics"]["joint"]["cd"], s["metrics"]["joint"]["cd"]);
+}
+
 TEST_F(Reconstruct, ResumeRefusesAnotherConfiguration) {
   const fs::path out = dir_->path() / "other";
   auto o = options(out, tiny_config());
