@@ -226,6 +226,18 @@ TrainConfig paper_profile() {
   // is itself centimetres off it held floating hands off the object (bundled sample, CD_h after stage 2
   // 12.6 -> 42.5 cm²), the paper's own case.
   c.joint.penetration_weight = 0.0;
+  // The object's 3DGS densification on the released code's schedule (cfg_files/arctic.yaml obj.*:
+  // every 600 iterations after 3000 until 15000, threshold 2e-4, prune below 0.005, cap 2e5), on
+  // explicit per-Gaussian rotation, scale and opacity (docs/training.md, "Explicit Gaussians and
+  // densification").
+  c.agents.object_explicit = true;
+  c.single.densify.every = 600;
+  c.single.densify.from = 3000;
+  c.single.densify.until = 15000;
+  c.single.densify.grad_threshold = 2e-4;
+  c.single.densify.percent_dense = 0.01;
+  c.single.densify.min_opacity = 0.005;
+  c.single.densify.max_gaussians = 200000;
   return c;
 }
 
@@ -238,7 +250,11 @@ TrainConfig paper_profile() {
 TrainConfig released_profile() {
   TrainConfig c = paper_profile();
   c.profile = "released";
+  // The object's geometry decoded as the release does; densification here needs the explicit
+  // parameters, which the decoder replaces, so it is off (docs/training.md).
   c.agents.object_learn_geometry = true;
+  c.agents.object_explicit = false;
+  c.single.densify.every = 0;
   c.single.iterations = 15000;
   c.single.lr_means_init = 3.2e-4;
   c.single.lr_means_final = 3.2e-6;

@@ -19,7 +19,7 @@ namespace handsplat::train {
 
 namespace {
 
-constexpr int kStageDensify = 11;  // the counter hash's stage id for split draws (frames use 1 and 2)
+constexpr int kStageDensify = 11;     // the counter hash's stage id for split draws (frames use 1 and 2)
 constexpr double kSplitShrink = 1.6;  // 3DGS: children's scale = parent's / (0.8 · N), N = 2
 
 void finite_or_throw(const std::vector<float>& v, const char* what) {
@@ -65,8 +65,9 @@ DensifyPlan plan_densify(const DensifyStats& stats, const std::vector<float>& ma
   const size_t n = stats.size();
   if (n == 0) throw std::invalid_argument("plan_densify: no Gaussians");
   if (stats.visible.size() != n || max_scale.size() != n || opacity.size() != n)
-    throw std::invalid_argument(fmt::format("plan_densify: {} statistics, {} visibility counts, {} scales, {} opacities",
-                                            n, stats.visible.size(), max_scale.size(), opacity.size()));
+    throw std::invalid_argument(
+        fmt::format("plan_densify: {} statistics, {} visibility counts, {} scales, {} opacities", n,
+                    stats.visible.size(), max_scale.size(), opacity.size()));
   if (o.max_count < 1) throw std::invalid_argument("plan_densify: max_count must be >= 1");
   if (!(std::isfinite(o.grad_threshold) && std::isfinite(o.percent_dense) && std::isfinite(o.extent) &&
         std::isfinite(o.min_opacity)))
@@ -196,7 +197,8 @@ void resize_adams(ocl::Context& ctx, const std::vector<NamedTensor>& tensors,
     const size_t size = tensors[i].param->size();
     if (adams[i]->first_moment().size() == size) continue;
     const auto& name = tensors[i].name;
-    adams[i] = std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{name, 0, size, adams[i]->lr(name)}}, size);
+    adams[i] =
+        std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{name, 0, size, adams[i]->lr(name)}}, size);
   }
 }
 
@@ -260,7 +262,8 @@ DensifyPlan Densifier::run(ocl::Context& ctx, ocl::Queue& q, AgentModel& model, 
     const int steps = adams[i]->steps();
     const auto& name = tensors[i].name;
     const size_t size = plan.size() * widths[i];
-    adams[i] = std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{name, 0, size, adams[i]->lr(name)}}, size);
+    adams[i] =
+        std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{name, 0, size, adams[i]->lr(name)}}, size);
     adams[i]->restore(q, moments[i].first, moments[i].second, steps);
   }
   stats_.reset(plan.size());

@@ -201,8 +201,9 @@ class SingleJob {
     }
     if (densify_ && densify_->due(it)) {
       const auto plan = densify_->run(ctx_, q_, model_, tensors_, adams_, it);
-      shared_.progress->message(fmt::format("[{}] densified after iteration {}: {} cloned, {} split, {} pruned, {} Gaussians",
-                                            series_, it, plan.cloned, plan.split, plan.pruned, plan.size()));
+      shared_.progress->message(
+          fmt::format("[{}] densified after iteration {}: {} cloned, {} split, {} pruned, {} Gaussians", series_, it,
+                      plan.cloned, plan.split, plan.pruned, plan.size()));
     }
     return report;
   }

@@ -414,8 +414,10 @@ TEST_F(AgentKernels, ExplicitHeadMatchesReference) {
       return L + v_o[0] * b[0];
     };
     const double h = 1e-6;
-    EXPECT_NEAR(wvl[0], (loss(ls[0] + h, logit[0]) - loss(ls[0] - h, logit[0])) / (2 * h), 1e-6 * (1 + std::abs(wvl[0])));
-    EXPECT_NEAR(wvo[0], (loss(ls[0], logit[0] + h) - loss(ls[0], logit[0] - h)) / (2 * h), 1e-6 * (1 + std::abs(wvo[0])));
+    EXPECT_NEAR(wvl[0], (loss(ls[0] + h, logit[0]) - loss(ls[0] - h, logit[0])) / (2 * h),
+                1e-6 * (1 + std::abs(wvl[0])));
+    EXPECT_NEAR(wvo[0], (loss(ls[0], logit[0] + h) - loss(ls[0], logit[0] - h)) / (2 * h),
+                1e-6 * (1 + std::abs(wvo[0])));
   }
   ocl::DeviceBuffer<float> b(ctx_, 2), o, s;
   EXPECT_THROW(heads.explicit_gaussians(queue_, b, b, b, 1, s, o), std::invalid_argument);

@@ -38,6 +38,13 @@ TEST(TrainConfig, PaperProfileHasThePapersValues) {
   EXPECT_EQ(c.single.loss_normalization, "mask");
   EXPECT_EQ(c.joint.background, "random");
   EXPECT_EQ(c.joint.loss_normalization, "mask");
+  // The object's densification on the released code's schedule.
+  EXPECT_TRUE(c.agents.object_explicit);
+  EXPECT_EQ(c.single.densify.every, 600);
+  EXPECT_EQ(c.single.densify.from, 3000);
+  EXPECT_EQ(c.single.densify.until, 15000);
+  EXPECT_DOUBLE_EQ(c.single.densify.grad_threshold, 2e-4);
+  EXPECT_EQ(c.single.densify.max_gaussians, 200000);
 }
 
 TEST(TrainConfig, ReleasedProfileHasTheReleaseScriptsValues) {

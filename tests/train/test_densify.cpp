@@ -62,7 +62,8 @@ ops::GaussianRows rows_of(size_t n, unsigned seed = 3) {
 // visible, small and just at the threshold (clone).
 TEST(Densify, ClonesSmallSplitsLargePrunesTransparent) {
   const auto s = stats_of({5e-3, 4e-3, 9e-3, 1e-4, -1, 1e-3});
-  const std::vector<float> scale = {0.05f, 0.5f, 0.05f, 0.5f, 0.5f, 0.099f}, opacity = {0.9f, 0.9f, 0.01f, 0.9f, 0.9f, 0.5f};
+  const std::vector<float> scale = {0.05f, 0.5f, 0.05f, 0.5f, 0.5f, 0.099f},
+                           opacity = {0.9f, 0.9f, 0.01f, 0.9f, 0.9f, 0.5f};
   const DensifyPlan p = train::plan_densify(s, scale, opacity, options());
   EXPECT_EQ(p.cloned, 2u);
   EXPECT_EQ(p.split, 1u);
@@ -98,7 +99,8 @@ TEST(Densify, OneGaussianAndEveryRowTransparent) {
   EXPECT_EQ(one.split, 1u);
   EXPECT_EQ(one.origin[0], RowOrigin::kSplit);
   // All below min_opacity: the most opaque one stays, not an empty set.
-  const DensifyPlan kept = train::plan_densify(stats_of({0, 0, 0}), {0.05f, 0.05f, 0.05f}, {0.01f, 0.03f, 0.02f}, options());
+  const DensifyPlan kept =
+      train::plan_densify(stats_of({0, 0, 0}), {0.05f, 0.05f, 0.05f}, {0.01f, 0.03f, 0.02f}, options());
   ASSERT_EQ(kept.size(), 1u);
   EXPECT_EQ(kept.source[0], 1);
   EXPECT_EQ(kept.pruned, 2u);
@@ -107,7 +109,9 @@ TEST(Densify, OneGaussianAndEveryRowTransparent) {
 TEST(Densify, RefusesEmptyMismatchedAndNonFiniteInputs) {
   EXPECT_NE(error_of([] { train::plan_densify(DensifyStats{}, {}, {}, options()); }).find("no Gaussians"),
             std::string::npos);
-  EXPECT_NE(error_of([] { train::plan_densify(stats_of({0, 0}), {0.1f}, {0.5f, 0.5f}, options()); }).find("scales"),
+  EXPECT_NE(error_of([] {
+              train::plan_densify(stats_of({0, 0}), {0.1f}, {0.5f, 0.5f}, options());
+            }).find("scales"),
             std::string::npos);
   const float nan = std::nanf("");
   EXPECT_NE(error_of([&] { train::plan_densify(stats_of({0}), {nan}, {0.5f}, options()); }).find("max_scale"),
@@ -218,8 +222,8 @@ TEST_F(DensifyDevice, PassResizesRowsAndMomentsAndSurvivesACheckpoint) {
   std::vector<std::unique_ptr<ops::Adam>> adams;
   for (size_t i = 0; i < tensors.size(); ++i) {
     const size_t size = tensors[i].param->size();
-    adams.push_back(std::make_unique<ops::Adam>(ctx_, std::vector<ops::ParamGroup>{{tensors[i].name, 0, size, 1e-3f}},
-                                                size));
+    adams.push_back(
+        std::make_unique<ops::Adam>(ctx_, std::vector<ops::ParamGroup>{{tensors[i].name, 0, size, 1e-3f}}, size));
     std::vector<float> m(size), v(size);
     for (size_t k = 0; k < size; ++k) m[k] = static_cast<float>(k + 1), v[k] = static_cast<float>(2 * k + 1);
     adams[i]->restore(queue_, m, v, 17);
@@ -284,8 +288,8 @@ TEST_F(DensifyDevice, PassResizesRowsAndMomentsAndSurvivesACheckpoint) {
   auto back_tensors = back.tensors();
   std::vector<std::unique_ptr<ops::Adam>> back_adams;
   for (const auto& t : back_tensors)
-    back_adams.push_back(std::make_unique<ops::Adam>(ctx_, std::vector<ops::ParamGroup>{{t.name, 0, n * 3, 1e-3f}},
-                                                     n * 3));
+    back_adams.push_back(
+        std::make_unique<ops::Adam>(ctx_, std::vector<ops::ParamGroup>{{t.name, 0, n * 3, 1e-3f}}, n * 3));
   train::resize_adams(ctx_, back_tensors, back_adams);
   for (size_t i = 0; i < back_tensors.size(); ++i)
     EXPECT_EQ(back_adams[i]->first_moment().size(), back_tensors[i].param->size()) << back_tensors[i].name;

@@ -48,7 +48,9 @@ TEST(FitDensify, DensifiedObjectStaysWithinTheCapAndDoesNotRenderWorse) {
   const auto fixed = run(dir.path() / "seq", dir.path() / "fixed", false);
   const auto dense = run(dir.path() / "seq", dir.path() / "dense", true);
   const int n0 = fixed.at("gaussians").at("object").get<int>(), n1 = dense.at("gaussians").at("object").get<int>();
-  const auto psnr = [](const nlohmann::json& s) { return s.at("psnr_agent_db").at("single").at("object").get<double>(); };
+  const auto psnr = [](const nlohmann::json& s) {
+    return s.at("psnr_agent_db").at("single").at("object").get<double>();
+  };
   std::printf("object: %d Gaussians, %.2f dB; densified: %d Gaussians, %.2f dB\n", n0, psnr(fixed), n1, psnr(dense));
   EXPECT_EQ(n0, 1024);
   EXPECT_NE(n1, n0);

@@ -90,7 +90,7 @@ struct SingleStageConfig {
   double lr_log_scale = 5e-3;
   double lr_opacity = 5e-2;
   DensifyConfig densify;
-  double lr_frame = 1e-4;        // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
+  double lr_frame = 1e-4;  // per-frame Φ, θ, β, Γ of hands and Φ, Γ of the object
   // When > 0, the per-frame rate decays log-linearly from lr_frame to this over the stage (large
   // corrections early, a still pose at the end); 0 = constant.
   double lr_frame_final = 0.0;

@@ -30,8 +30,8 @@ struct AgentConfig {
   // decodes colour), and set_gaussians() may change the count (densification, train/densify.hpp).
   // The opacities start at min(opacity, 0.99).
   bool explicit_gaussians = false;
-  unsigned seed = 1;                       // weight initialisation
-  float box_margin = 0.1f;                 // triplane box = init bounding box grown by this fraction
+  unsigned seed = 1;        // weight initialisation
+  float box_margin = 0.1f;  // triplane box = init bounding box grown by this fraction
 };
 
 struct AgentLayer {
