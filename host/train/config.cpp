@@ -286,6 +286,11 @@ TrainConfig fast_profile() {
   c.agents.object_gaussians = 16384;
   c.agents.triplane_resolution = 64;
   c.agents.triplane_channels = 16;
+  // No densification of the object (the paper profile's, single.densify): measured with 4x the object's
+  // Gaussians as the cap, its PSNR moved by −0.2 to +0.03 dB on two sequences and its job took 3-3.5x
+  // as long (docs/training.md, "Explicit Gaussians and densification").
+  c.agents.object_explicit = false;
+  c.single.densify.every = 0;
   c.single.iterations = 600;
   c.single.lr_means_init = 1.6e-4;
   c.single.lr_means_final = 1.6e-5;

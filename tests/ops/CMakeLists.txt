@@ -23,7 +23,7 @@ handsplat_oclgrind_test(ops.nn_layers "NnLayersTest.ConvTileVariantsAgree:NnLaye
   CHECKS --data-races --check-api)
 # The agent kernels build with -cl-opt-disable there: at -O2 LLVM 14 emits `freeze` for their
 # divisions, which the uninitialized-value checker does not implement (a fatal error, zero results).
-handsplat_oclgrind_test(ops.agent_kernels "AgentKernels.*SmallRagged:AgentKernels.*Rejects*:AgentKernels.HandChainMatchesFiniteDifferences:AgentKernels.HeadsMatchReference"
+handsplat_oclgrind_test(ops.agent_kernels "AgentKernels.*SmallRagged:AgentKernels.*Rejects*:AgentKernels.HandChainMatchesFiniteDifferences:AgentKernels.HeadsMatchReference:AgentKernels.ExplicitHeadMatchesReference"
   CHECKS --data-races --uninitialized --check-api --build-options -cl-opt-disable)
 handsplat_oclgrind_test(ops.agent_model "AgentModel.*"
   CHECKS --data-races --uninitialized --check-api --build-options -cl-opt-disable)
