@@ -287,7 +287,7 @@ TrainConfig fast_profile() {
   c.agents.triplane_resolution = 64;
   c.agents.triplane_channels = 16;
   // No densification of the object (the paper profile's, single.densify): measured with 4x the object's
-  // Gaussians as the cap, its PSNR moved by −0.2 to +0.03 dB on two sequences and its job took 3-3.5x
+  // Gaussians as the cap, its PSNR moved by −0.3 to +0.03 dB on two sequences and its job took 3-3.5x
   // as long (docs/training.md, "Explicit Gaussians and densification").
   c.agents.object_explicit = false;
   c.single.densify.every = 0;
