@@ -51,6 +51,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("agents.geometry", c.agents.geometry);
   v("agents.learn_geometry", c.agents.learn_geometry);
   v("agents.object_learn_geometry", c.agents.object_learn_geometry);
+  v("agents.object_explicit", c.agents.object_explicit);
   v("agents.learn_lbs", c.agents.learn_lbs);
   v("agents.lbs_temperature", c.agents.lbs_temperature);
   v("agents.opacity", c.agents.opacity);
@@ -61,6 +62,16 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.lr_network", c.single.lr_network);
   v("single.lr_planes", c.single.lr_planes);
   v("single.lr_deformation", c.single.lr_deformation);
+  v("single.lr_rotation", c.single.lr_rotation);
+  v("single.lr_log_scale", c.single.lr_log_scale);
+  v("single.lr_opacity", c.single.lr_opacity);
+  v("single.densify.every", c.single.densify.every);
+  v("single.densify.from", c.single.densify.from);
+  v("single.densify.until", c.single.densify.until);
+  v("single.densify.grad_threshold", c.single.densify.grad_threshold);
+  v("single.densify.percent_dense", c.single.densify.percent_dense);
+  v("single.densify.min_opacity", c.single.densify.min_opacity);
+  v("single.densify.max_gaussians", c.single.densify.max_gaussians);
   v("single.lr_frame", c.single.lr_frame);
   v("single.lr_frame_final", c.single.lr_frame_final);
   v("single.learn_frame_params", c.single.learn_frame_params);
@@ -216,6 +227,18 @@ TrainConfig paper_profile() {
   // is itself centimetres off it held floating hands off the object (bundled sample, CD_h after stage 2
   // 12.6 -> 42.5 cm²), the paper's own case.
   c.joint.penetration_weight = 0.0;
+  // The object's 3DGS densification on the released code's schedule (cfg_files/arctic.yaml obj.*:
+  // every 600 iterations after 3000 until 15000, threshold 2e-4, prune below 0.005, cap 2e5), on
+  // explicit per-Gaussian rotation, scale and opacity (docs/training.md, "Explicit Gaussians and
+  // densification").
+  c.agents.object_explicit = true;
+  c.single.densify.every = 600;
+  c.single.densify.from = 3000;
+  c.single.densify.until = 15000;
+  c.single.densify.grad_threshold = 2e-4;
+  c.single.densify.percent_dense = 0.01;
+  c.single.densify.min_opacity = 0.005;
+  c.single.densify.max_gaussians = 200000;
   return c;
 }
 
@@ -228,7 +251,11 @@ TrainConfig paper_profile() {
 TrainConfig released_profile() {
   TrainConfig c = paper_profile();
   c.profile = "released";
+  // The object's geometry decoded as the release does; densification here needs the explicit
+  // parameters, which the decoder replaces, so it is off (docs/training.md).
   c.agents.object_learn_geometry = true;
+  c.agents.object_explicit = false;
+  c.single.densify.every = 0;
   c.single.iterations = 15000;
   c.single.lr_means_init = 3.2e-4;
   c.single.lr_means_final = 3.2e-6;
@@ -260,6 +287,11 @@ TrainConfig fast_profile() {
   c.agents.object_gaussians = 16384;
   c.agents.triplane_resolution = 64;
   c.agents.triplane_channels = 16;
+  // No densification of the object (the paper profile's, single.densify): measured with 4x the object's
+  // Gaussians as the cap, its PSNR moved by −0.3 to +0.03 dB on two sequences and its job took 3-3.5x
+  // as long (docs/training.md, "Explicit Gaussians and densification").
+  c.agents.object_explicit = false;
+  c.single.densify.every = 0;
   c.single.iterations = 600;
   c.single.lr_means_init = 1.6e-4;
   c.single.lr_means_final = 1.6e-5;
@@ -423,6 +455,9 @@ void validate(const TrainConfig& c, const std::string& source) {
                          {"single.lr_network", c.single.lr_network},
                          {"single.lr_planes", c.single.lr_planes},
                          {"single.lr_deformation", c.single.lr_deformation},
+                         {"single.lr_rotation", c.single.lr_rotation},
+                         {"single.lr_log_scale", c.single.lr_log_scale},
+                         {"single.lr_opacity", c.single.lr_opacity},
                          {"single.lr_frame", c.single.lr_frame},
                          {"joint.lr_transl", c.joint.lr_transl},
                          {"joint.lr_global_orient", c.joint.lr_global_orient}})
@@ -455,6 +490,28 @@ void validate(const TrainConfig& c, const std::string& source) {
       bad.push_back(fmt::format("'{}.background' is \"{}\", expected \"black\" or \"random\"", stage, *background));
     if (*norm != "image" && *norm != "mask")
       bad.push_back(fmt::format("'{}.loss_normalization' is \"{}\", expected \"image\" or \"mask\"", stage, *norm));
+  }
+  {
+    const auto& d = c.single.densify;
+    non_negative("single.densify.every", d.every);
+    non_negative("single.densify.from", d.from);
+    if (d.until < d.from)
+      bad.push_back(fmt::format("'single.densify.until' is {}, expected >= single.densify.from ({})", d.until, d.from));
+    positive("single.densify.grad_threshold", d.grad_threshold);
+    positive("single.densify.percent_dense", d.percent_dense);
+    if (!(d.min_opacity >= 0 && d.min_opacity < 1))
+      bad.push_back(fmt::format("'single.densify.min_opacity' is {}, expected in [0, 1)", d.min_opacity));
+    if (d.max_gaussians < 1)
+      bad.push_back(fmt::format("'single.densify.max_gaussians' is {}, expected >= 1", d.max_gaussians));
+    else if (d.every > 0 && d.max_gaussians < c.agents.object_gaussians)
+      bad.push_back(fmt::format("'single.densify.max_gaussians' is {}, expected >= agents.object_gaussians ({})",
+                                d.max_gaussians, c.agents.object_gaussians));
+    if (d.every > 0 && !c.agents.object_explicit)
+      bad.push_back("'single.densify.every' is > 0, which needs 'agents.object_explicit' true");
+    if (c.agents.object_explicit && (c.agents.learn_geometry || c.agents.object_learn_geometry))
+      bad.push_back(
+          "'agents.object_explicit' is true with 'agents.learn_geometry' or 'agents.object_learn_geometry': the "
+          "object learns its geometry either explicitly or through the decoder, not both");
   }
   non_negative("single.lbs_target_every", c.single.lbs_target_every);
   non_negative("single.frame_params_from", c.single.frame_params_from);
