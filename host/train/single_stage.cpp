@@ -48,8 +48,8 @@ class SingleJob {
                         std::max(cfg_.single.iterations, 1)) {
     tensors_ = model_.tensors();
     for (const auto& t : tensors_) {
-      const float lr = static_cast<float>(t.is_means                             ? cfg_.single.lr_means_init * means_rate_
-                                          : t.name == "planes"                   ? cfg_.single.lr_planes
+      const float lr = static_cast<float>(t.is_means           ? cfg_.single.lr_means_init * means_rate_
+                                          : t.name == "planes" ? cfg_.single.lr_planes
                                           : t.name.rfind("deformation.", 0) == 0 ? cfg_.single.lr_deformation
                                                                                  : cfg_.single.lr_network);
       adams_.push_back(std::make_unique<ops::Adam>(ctx, std::vector<ops::ParamGroup>{{t.name, 0, t.param->size(), lr}},

@@ -179,9 +179,9 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
   EXPECT_NE(config_error({{"single", {{"frame_shared_prior", -0.1}}}})
                 .find("'single.frame_shared_prior' is -0.1, expected >= 0"),
             std::string::npos);
-  EXPECT_NE(config_error({{"single", {{"hand_centres_rate", -1}}}})
-                .find("'single.hand_centres_rate' is -1, expected >= 0"),
-            std::string::npos);
+  EXPECT_NE(
+      config_error({{"single", {{"hand_centres_rate", -1}}}}).find("'single.hand_centres_rate' is -1, expected >= 0"),
+      std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
   EXPECT_NE(config_error({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
   EXPECT_NE(config_error({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"),
