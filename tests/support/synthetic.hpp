@@ -54,4 +54,16 @@ inline train::TrainConfig tiny_train_config(int gaussians) {
   return c;
 }
 
+// The fast profile's stage 1 alone, shortened (150 iterations, 1024 Gaussians per agent, fixed-order
+// gradient sums): the fits of a small exact sequence in train.fit_exact and train.fit_densify.
+inline train::TrainConfig short_fit_config() {
+  auto c = train::profile_config("fast");
+  c.agents.hand_gaussians = 1024;
+  c.agents.object_gaussians = 1024;
+  c.single.iterations = 150;
+  c.joint.iterations = 0;
+  c.deterministic = true;
+  return c;
+}
+
 }  // namespace handsplat::test

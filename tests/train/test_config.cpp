@@ -17,6 +17,14 @@ std::string config_error(const nlohmann::json& j) {
   return error_of([&] { config_from_json(j, "cfg.json"); });
 }
 
+// That config_from_json refuses j with a message naming `field` and the file (an accepted j's
+// "(no exception)" names neither).
+void refused(const nlohmann::json& j, const std::string& field) {
+  const std::string e = config_error(j);
+  EXPECT_NE(e.find(field), std::string::npos) << j.dump() << ": " << e;
+  EXPECT_NE(e.find("cfg.json"), std::string::npos) << j.dump() << ": " << e;
+}
+
 TEST(TrainConfig, PaperProfileHasThePapersValues) {
   const auto c = profile_config("paper");
   EXPECT_EQ(c.single.iterations, 45000);
@@ -65,16 +73,6 @@ TEST(TrainConfig, ReleasedProfileHasTheReleaseScriptsValues) {
 }
 
 TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
-  auto refused = [](const nlohmann::json& j, const std::string& field) {
-    try {
-      config_from_json(j, "cfg.json");
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find("cfg.json"), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "accepted " << j.dump();
-  };
   refused({{"single", {{"background", "white"}}}}, "single.background");
   refused({{"single", {{"loss_normalization", "pixels"}}}}, "single.loss_normalization");
   refused({{"single", {{"lbs_target_every", -1}}}}, "single.lbs_target_every");
@@ -102,16 +100,6 @@ TEST(TrainConfig, RefusesBadIssue12ValuesByName) {
 }
 
 TEST(TrainConfig, RefusesBadDensifyValuesByName) {
-  auto refused = [](const nlohmann::json& j, const std::string& field) {
-    try {
-      config_from_json(j, "cfg.json");
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find("cfg.json"), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "accepted " << j.dump();
-  };
   const nlohmann::json on = {{"object_explicit", true}};
   auto densify = [&](const nlohmann::json& d) {
     return nlohmann::json{{"profile", "fast"}, {"agents", on}, {"single", {{"densify", d}}}};

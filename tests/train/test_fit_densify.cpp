@@ -19,12 +19,7 @@ constexpr double kPsnrSlackDb = 0.1;
 constexpr int kCap = 2048;
 
 nlohmann::json run(const std::filesystem::path& seq, const std::filesystem::path& out, bool densify) {
-  auto c = train::profile_config("fast");
-  c.agents.hand_gaussians = 1024;
-  c.agents.object_gaussians = 1024;
-  c.single.iterations = 150;
-  c.joint.iterations = 0;
-  c.deterministic = true;
+  auto c = short_fit_config();
   c.agents.object_explicit = true;
   if (densify) {
     c.single.densify.every = 25;

@@ -24,12 +24,7 @@ TEST(FitExact, FlatShadedExactParametersStayExact) {
   const auto so = exact_box_options(8, models::synth::ShadingModel::kFlat);
   write_synthetic_sequence(dir.path() / "seq", so);
 
-  auto c = train::profile_config("fast");
-  c.agents.hand_gaussians = 1024;
-  c.agents.object_gaussians = 1024;
-  c.single.iterations = 150;
-  c.joint.iterations = 0;
-  c.deterministic = true;
+  auto c = short_fit_config();
   train::ReconstructOptions o;
   o.sequence_dir = dir.path() / "seq";
   o.models_dir = source_dir() / "data" / "models";
