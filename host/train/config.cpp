@@ -531,9 +531,11 @@ void validate(const TrainConfig& c, const std::string& source) {
         fmt::format("'single.frame_optimizer' is \"{}\", expected \"dense\" or \"lazy\"", c.single.frame_optimizer));
 
   positive("joint.contact_reach", c.joint.contact_reach);
-  if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre" && c.joint.contact != "surface")
+  if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre" && c.joint.contact != "surface" &&
+      c.joint.contact != "surface_or_wrist")
     bad.push_back(
-        fmt::format("'joint.contact' is \"{}\", expected \"translation\", \"wrist_to_box_centre\" or \"surface\"",
+        fmt::format("'joint.contact' is \"{}\", expected \"translation\", \"wrist_to_box_centre\", \"surface\" or "
+                    "\"surface_or_wrist\"",
                     c.joint.contact));
   if (c.first_frame < 0) bad.push_back(fmt::format("'frames.first' is {}, expected >= 0", c.first_frame));
   if (c.frame_count == 0 || c.frame_count < -1)

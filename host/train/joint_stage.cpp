@@ -121,6 +121,9 @@ class JointJob {
     double penetration = 0, surface = 0, depth_order = 0;
     const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
     std::vector<int> batch;
+    // [slot][agent]: the hand's nearest centre is at least contact_reach off the object's surface in
+    // that slot's frame ("surface_or_wrist" pulls those wrists instead).
+    std::vector<std::vector<bool>> beyond_reach;
     for (int slot = 0; slot < B; ++slot) {
       // Every frame once in order (full batch), or B sampled frames.
       const int t = cfg_.joint.batch_frames < 0 ? slot : sample_frame(cfg_.seed, kStageJoint, 0, it, slot, T);
@@ -144,7 +147,7 @@ class JointJob {
       }
       // dL_penetration/dμ of each hand's rows (empty when the term is off).
       std::vector<std::vector<double>> v_pen(agents_.size());
-      if (sdf_) penetration += sdf_terms_frame(t, posed_means, v_pen, surface);
+      if (sdf_) penetration += sdf_terms_frame(t, posed_means, v_pen, surface, beyond_reach);
       // dL_depth_order/dΓ of each hand (zero when the term is off).
       std::vector<Eigen::Vector3d> v_order(agents_.size(), Eigen::Vector3d::Zero());
       if (depth_order_) depth_order += depth_order_frame(t, v_order);
@@ -191,7 +194,7 @@ class JointJob {
     report.iteration = it;
     images_.report(image_sum, 1.0 / B, report);
     if (object_ >= 0 && cfg_.joint.contact_weight > 0)
-      report.add("contact", surface_contact() ? surface : contact(batch), 1.0);
+      report.add("contact", surface + (wrist_contact() ? contact(batch, beyond_reach) : 0.0), 1.0);
     // Unweighted: the mean over the batch's frames of Σ relu(−d)² (m²), weight λ; each frame's gradient
     // goes into its own Γ, as the image terms' do.
     if (sdf_ && cfg_.joint.penetration_weight > 0)
@@ -261,7 +264,9 @@ class JointJob {
         obj->mesh.num_faces(), sdf_->nodes()[0], sdf_->nodes()[1], sdf_->nodes()[2], sdf_->spacing() * 1e3, ms));
   }
 
-  bool surface_contact() const { return cfg_.joint.contact == "surface"; }
+  bool surface_contact() const { return cfg_.joint.contact == "surface" || cfg_.joint.contact == "surface_or_wrist"; }
+  // The eq. 8 / wrist-to-box-centre term runs ("surface_or_wrist": only for hands beyond the reach).
+  bool wrist_contact() const { return cfg_.joint.contact != "surface"; }
 
   // The depth of the object's initial mesh (the one its Gaussians started on) as it is posed in frame t.
   // The object does not move in this stage, so the maps are kept while they fit kMaxDepthCacheBytes,
@@ -298,9 +303,11 @@ class JointJob {
   }
 
   // The terms on the object's signed distance in frame t: returns the λ-free Σ relu(−d)² of every hand's
-  // posed centres; adds the weighted surface contact (joint.contact "surface") to `surface`; v_pen[i]
-  // receives the d/dμ of both, weights included, for hand i's rows.
-  double sdf_terms_frame(int t, const float* means, std::vector<std::vector<double>>& v_pen, double& surface) const {
+  // posed centres; adds the weighted surface contact (joint.contact "surface", "surface_or_wrist") to
+  // `surface`; v_pen[i] receives the d/dμ of both, weights included, for hand i's rows. Appends to
+  // `beyond_reach` whether each agent is a hand whose nearest centre is at least the reach off.
+  double sdf_terms_frame(int t, const float* means, std::vector<std::vector<double>>& v_pen, double& surface,
+                         std::vector<std::vector<bool>>& beyond_reach) const {
     const AgentModel& obj = *agents_[object_];
     const auto A = obj.transforms(t);  // [s R | Γ_o], row-major 3x4
     ops::PenetrationInput in;
@@ -311,6 +318,7 @@ class JointJob {
     }
     const auto& off = scene_.offsets();
     double sum = 0;
+    auto& far = beyond_reach.emplace_back(agents_.size(), false);
     for (size_t h : hands_) {
       in.points.assign(means + off[h] * 3, means + off[h + 1] * 3);
       v_pen[h].assign(in.points.size(), 0.0);
@@ -322,6 +330,7 @@ class JointJob {
       if (surface_contact() && cfg_.joint.contact_weight > 0) {
         const auto r = ops::surface_contact_loss(*sdf_, in, {cfg_.joint.contact_weight, cfg_.joint.contact_reach});
         surface += r.value;
+        far[h] = !(r.nearest < cfg_.joint.contact_reach);
         for (size_t k = 0; k < r.points.size(); ++k) v_pen[h][k] += r.points[k];
       }
     }
@@ -331,17 +340,24 @@ class JointJob {
   // L_contact over the frames of the batch (weighted value, λ8 included); its gradient goes into their Γ.
   // Eq. 8 sums over every frame; taking the same frames as the image terms keeps each frame's balance
   // between the two whatever the batch size (with every contact gradient but few image gradients per
-  // step, the contact term wins and drags the hands into the object).
-  double contact(const std::vector<int>& frames) {
+  // step, the contact term wins and drags the hands into the object). With "surface_or_wrist" a hand's
+  // summand in a slot counts only where beyond_reach[slot] marks it (the surface term has the others).
+  double contact(const std::vector<int>& frames, const std::vector<std::vector<bool>>& beyond_reach) {
     const int T = static_cast<int>(frames.size());
     const AgentModel& obj = *agents_[object_];
     ops::ContactInput in;
     ops::ContactOptions opt;
     opt.weight = cfg_.joint.contact_weight;
     AgentModel* side[2] = {find(io::Agent::kLeft), find(io::Agent::kRight)};
-    const bool box = cfg_.joint.contact == "wrist_to_box_centre";
+    const bool box = cfg_.joint.contact != "translation";
+    // Without the object's mesh there is no surface term, so every wrist is pulled.
+    const bool only_beyond = cfg_.joint.contact == "surface_or_wrist" && !beyond_reach.empty();
     opt.variant = box ? ops::ContactVariant::kWristToBoxCentre : ops::ContactVariant::kTranslation;
-    for (const int t : frames) {
+    for (size_t slot = 0; slot < frames.size(); ++slot) {
+      const int t = frames[slot];
+      for (int s = 0; s < 2 && only_beyond; ++s)
+        (s == 0 ? in.left_scale : in.right_scale)
+            .push_back(side[s] && beyond_reach.at(slot)[index_of(side[s])] ? 1.0 : 0.0);
       const Eigen::Vector3d ot = track_vec(obj, t, 3);
       if (!box) {
         in.object_transl.push_back(ot);

@@ -1,9 +1,11 @@
 // L_contact (host/ops/loss/contact_loss.cpp), both variants: value by hand, gradients against
-// central finite differences, zero value and zero gradient at coincidence, and a few gradient
-// steps pulling the hands' translations to the object's.
+// central finite differences, zero value and zero gradient at coincidence, a few gradient steps
+// pulling the hands' translations to the object's, and the per-frame hand scales.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
+#include <string>
 
 #include "handsplat/ops/loss/contact_loss.hpp"
 #include "support/finite_diff.hpp"
@@ -23,6 +25,23 @@ ContactInput translations(int frames, unsigned seed) {
     in.object_transl.push_back(rnd(rng));
     in.left_transl.push_back(rnd(rng));
     in.right_transl.push_back(rnd(rng));
+  }
+  return in;
+}
+
+// Random wrists and `points` random object Gaussians per frame.
+ContactInput wrists_and_boxes(int frames, int points, unsigned seed) {
+  std::mt19937 rng(seed);
+  ContactInput in;
+  for (int t = 0; t < frames; ++t) {
+    in.left_wrist.push_back(rnd(rng));
+    in.right_wrist.push_back(rnd(rng));
+    std::vector<float> pts;
+    for (int i = 0; i < points; ++i) {
+      const auto p = rnd(rng);
+      pts.insert(pts.end(), {float(p[0]), float(p[1]), float(p[2])});
+    }
+    in.object_points.push_back(pts);
   }
   return in;
 }
@@ -84,18 +103,7 @@ TEST(LossContact, GradientStepsPullHandsToTheObject) {
 }
 
 TEST(LossContact, WristToBoxCentreValueAndGradients) {
-  std::mt19937 rng(3);
-  ContactInput in;
-  for (int t = 0; t < 2; ++t) {
-    in.left_wrist.push_back(rnd(rng));
-    in.right_wrist.push_back(rnd(rng));
-    std::vector<float> pts;
-    for (int i = 0; i < 9; ++i) {
-      const auto p = rnd(rng);
-      pts.insert(pts.end(), {float(p[0]), float(p[1]), float(p[2])});
-    }
-    in.object_points.push_back(pts);
-  }
+  ContactInput in = wrists_and_boxes(2, 9, 3);
   const ContactOptions opt{ContactVariant::kWristToBoxCentre, 1.0};
   const auto r = contact_loss(in, opt);
   // Value by the definition.
@@ -130,6 +138,67 @@ TEST(LossContact, WristToBoxCentreValueAndGradients) {
                         (double(p.object_points[t][i]) - double(m.object_points[t][i]));
       EXPECT_NEAR(r.object_points[t][i], fd, kPointFd) << "frame " << t << " entry " << i;
     }
+}
+
+// The per-frame hand multipliers ("surface_or_wrist" sets 0 where the surface term has the hand):
+// each summand scales alone, a 0 removes the hand's value and gradient in that frame, and the
+// gradients with scales match finite differences in both variants.
+TEST(LossContact, HandScalesWeighEachSummand) {
+  for (const auto variant : {ContactVariant::kTranslation, ContactVariant::kWristToBoxCentre}) {
+    SCOPED_TRACE(variant == ContactVariant::kTranslation ? "translation" : "wrist_to_box_centre");
+    const bool box = variant == ContactVariant::kWristToBoxCentre;
+    ContactInput in = box ? wrists_and_boxes(3, 5, 5) : translations(3, 5);
+    const ContactOptions opt{variant, 2.0};
+    // Value per (frame, hand) with the others scaled to 0.
+    double per[3][2];
+    for (int t = 0; t < 3; ++t)
+      for (int s = 0; s < 2; ++s) {
+        auto one = in;
+        one.left_scale.assign(3, 0.0);
+        one.right_scale.assign(3, 0.0);
+        (s == 0 ? one.left_scale : one.right_scale)[t] = 1.0;
+        per[t][s] = contact_loss(one, opt).value;
+        EXPECT_GT(per[t][s], 0.0);
+      }
+    EXPECT_NEAR(contact_loss(in, opt).value, per[0][0] + per[0][1] + per[1][0] + per[1][1] + per[2][0] + per[2][1],
+                1e-12);
+    in.left_scale = {0.0, 0.5, 1.0};
+    in.right_scale = {1.0, 0.0, 3.0};
+    const auto r = contact_loss(in, opt);
+    EXPECT_NEAR(r.value, 0.5 * per[1][0] + per[2][0] + per[0][1] + 3.0 * per[2][1], 1e-12);
+    const auto& left = box ? r.left_wrist : r.left_transl;
+    const auto& right = box ? r.right_wrist : r.right_transl;
+    EXPECT_EQ(left[0].norm(), 0.0);  // scale 0: no pull in that frame
+    EXPECT_EQ(right[1].norm(), 0.0);
+    auto& lx = box ? in.left_wrist : in.left_transl;
+    auto& rx = box ? in.right_wrist : in.right_transl;
+    const double h = 1e-6;
+    for (int t = 0; t < 3; ++t)
+      for (int a = 0; a < 3; ++a) {
+        const auto f = [&] { return contact_loss(in, opt).value; };
+        EXPECT_NEAR(left[t][a], test::central_difference(f, lx[t][a], h), 1e-7) << "left, frame " << t;
+        EXPECT_NEAR(right[t][a], test::central_difference(f, rx[t][a], h), 1e-7) << "right, frame " << t;
+      }
+  }
+}
+
+TEST(LossContact, RejectsBadHandScales) {
+  auto in = translations(2, 6);
+  const auto error = [&] {
+    try {
+      contact_loss(in);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  in.left_scale = {1.0};
+  EXPECT_EQ(error(), "contact_loss: left_scale has 1 frames, expected 2");
+  in.left_scale = {1.0, -0.5};
+  EXPECT_EQ(error(), "contact_loss: left_scale[1] is -0.5, expected finite and >= 0");
+  in.left_scale.clear();
+  in.right_scale = {std::nan(""), 1.0};
+  EXPECT_EQ(error(), "contact_loss: right_scale[0] is nan, expected finite and >= 0");
 }
 
 TEST(LossContact, RejectsMismatchedFrames) {

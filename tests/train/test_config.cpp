@@ -171,6 +171,7 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
       config_error({{"single", {{"hand_centres_rate", -1}}}}).find("'single.hand_centres_rate' is -1, expected >= 0"),
       std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
+  EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface_or_wrist"}}}}, "f").joint.contact, "surface_or_wrist");
   EXPECT_NE(config_error({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
   EXPECT_NE(config_error({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"),
             std::string::npos);

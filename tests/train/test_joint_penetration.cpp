@@ -4,7 +4,8 @@
 // distance: alone it pulls the hands' Γ into the object; with the penetration term the hands stay as
 // far out as the exact ones were, with Γ moving alone (cached poses) and with Φ too (the centres'
 // gradients through the decoders). Depth is measured on the posed hand meshes against the object's
-// initial mesh, the surface the term uses.
+// initial mesh, the surface the term uses. Then the surface contact with the wrist pull beyond its
+// reach (joint.contact "surface_or_wrist").
 #include <gtest/gtest.h>
 
 #include "handsplat/io/sequence.hpp"
@@ -60,6 +61,22 @@ Depth depth_of(const io::Sequence& seq, const ops::SdfGrid& sdf, const std::vect
 
 std::vector<double> initial_hand(const io::HandTrack& h) { return train::hand_track_values(h).values; }
 
+// Both stages on the sequence in `seq_dir` with `config`, without outputs or evaluation: the joint
+// stage's checkpoint (every agent's track).
+io::TensorArchive joint_result(const std::filesystem::path& seq_dir, const train::TrainConfig& config,
+                               const std::filesystem::path& out_dir) {
+  train::ReconstructOptions o;
+  o.sequence_dir = seq_dir;
+  o.models_dir = source_dir() / "data" / "models";
+  o.out_dir = out_dir;
+  o.config = config;
+  o.quiet = true;
+  o.write_outputs = false;
+  o.evaluate = false;
+  train::reconstruct(o);
+  return io::read_tensor_archive(out_dir / "checkpoints" / "joint.bin");
+}
+
 TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
   TempDir dir("joint_penetration");
   const auto so = exact_box_options(6);
@@ -83,18 +100,10 @@ TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
   const Depth exact = depth_of(seq, sdf, initial_hand(*seq.initial.right), initial_hand(*seq.initial.left), object0);
 
   auto joint_depth = [&](double penetration_weight, const std::string& name, bool learn_global_orient = false) {
-    train::ReconstructOptions o;
-    o.sequence_dir = dir.path() / "seq";
-    o.models_dir = source_dir() / "data" / "models";
-    o.out_dir = dir.path() / name;
-    o.config = c;
-    o.config.joint.penetration_weight = penetration_weight;
-    o.config.joint.learn_global_orient = learn_global_orient;
-    o.quiet = true;
-    o.write_outputs = false;
-    o.evaluate = false;
-    train::reconstruct(o);
-    const auto a = io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin");
+    auto config = c;
+    config.joint.penetration_weight = penetration_weight;
+    config.joint.learn_global_orient = learn_global_orient;
+    const auto a = joint_result(dir.path() / "seq", config, dir.path() / name);
     return depth_of(seq, sdf, a.doubles("right/track"), a.doubles("left/track"), a.doubles("object/track"));
   };
   const Depth pulled = joint_depth(0.0, "eq8");
@@ -112,6 +121,59 @@ TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
   EXPECT_LE(held.sum2, exact.sum2);
   EXPECT_LE(held_orient.max, exact.max + kHeldSlack);
   EXPECT_LE(held_orient.sum2, exact.sum2);
+}
+
+// joint.contact "surface_or_wrist": a hand within the reach of the object's surface gets the surface
+// term alone, one beyond it the wrist-to-box-centre pull. The exact right hand is on the box or a few
+// cm off it; the left is moved 50 cm sideways, out of reach, and the image terms are off, so contact is
+// all that moves Γ. "surface" leaves the far hand where it is (no term reaches it); "surface_or_wrist" pulls it in and
+// gives the right hand exactly what "surface" gives it.
+TEST(JointContact, SurfaceOrWristPullsOnlyTheHandsBeyondReach) {
+  TempDir dir("joint_contact");
+  write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
+  io::Sequence seq = io::load_sequence(dir.path() / "exact");
+  const Eigen::Vector3d away(0.5, 0, 0);
+  for (auto& g : seq.initial.left->transl) g += away;
+  io::write_sequence(dir.path() / "seq", seq);
+
+  auto c = tiny_train_config(512);
+  c.single.iterations = 6;
+  c.single.learn_frame_params = false;  // stage 1 hands these parameters to stage 2
+  c.joint.iterations = 40;
+  c.joint.batch_frames = 2;
+  c.joint.contact_weight = 5.0;
+  c.joint.contact_reach = 0.1;  // the right hand is within it in every frame, the left in none
+  c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background = 0;
+  c.joint.depth_order_weight = 0;
+  c.joint.penetration_weight = 0;
+
+  c.joint.contact = "surface";
+  const auto surface = joint_result(dir.path() / "seq", c, dir.path() / "surface");
+  c.joint.contact = "surface_or_wrist";
+  const auto either = joint_result(dir.path() / "seq", c, dir.path() / "surface_or_wrist");
+
+  const auto left0 = initial_hand(*seq.initial.left), right0 = initial_hand(*seq.initial.right);
+  const auto surface_left = surface.doubles("left/track"), surface_right = surface.doubles("right/track");
+  const auto either_left = either.doubles("left/track"), either_right = either.doubles("right/track");
+  const auto gamma = [](const std::vector<double>& track, int t) {
+    return Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(track.data() + t * kP + models::kGammaOffset));
+  };
+  double far_moved = 0, pulled_in = 0, near_moved = 0;
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    far_moved = std::max(far_moved, (gamma(surface_left, t) - gamma(left0, t)).norm());
+    // Positive where the left hand came back towards the box along the 50 cm it was moved.
+    pulled_in += -(gamma(either_left, t) - gamma(left0, t)).dot(away.normalized());
+    near_moved = std::max(near_moved, (gamma(surface_right, t) - gamma(right0, t)).norm());
+  }
+  pulled_in /= seq.num_frames();
+  std::printf(
+      "left hand 50 cm off: moved %.2f mm by \"surface\", pulled in %.2f mm on average by "
+      "\"surface_or_wrist\"; the right hand, near the box, moved up to %.3f mm by either\n",
+      far_moved * 1e3, pulled_in * 1e3, near_moved * 1e3);
+  EXPECT_EQ(far_moved, 0.0);
+  EXPECT_GT(pulled_in, 1e-3);
+  EXPECT_GT(near_moved, 0.0);              // the surface term does act on the grasping hand...
+  EXPECT_EQ(either_right, surface_right);  // ...and alone, in both
 }
 
 }  // namespace

@@ -152,10 +152,12 @@ struct JointStageConfig {
   double lr_global_orient = 1e-4;
   // "translation" (eq. 8), "wrist_to_box_centre" (released code) or "surface": the hand's nearest
   // Gaussian centre pulled onto the object's surface when it is off it by less than contact_reach, and
-  // let go at contact (ops/loss/surface_contact_loss.hpp; pair it with penetration_weight).
+  // let go at contact (ops/loss/surface_contact_loss.hpp; pair it with penetration_weight), or
+  // "surface_or_wrist": per frame and hand, "surface" within the reach and the wrist-to-box-centre pull
+  // beyond it (a hand far off the object has no surface term to bring it back).
   std::string contact = "translation";
   double contact_weight = 1.0;  // λ8
-  double contact_reach = 0.03;  // m, "surface" only
+  double contact_reach = 0.03;  // m, "surface" and "surface_or_wrist"
   // Penetration: λ Σ over the hands' posed Gaussian centres inside the object of the squared depth
   // below its surface (signed distance of the object's mesh, sampled on a grid), mean over the batch's
   // frames. Keeps eq. 8 from pulling correct hands into the object. 0 = off.

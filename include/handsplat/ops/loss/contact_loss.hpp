@@ -5,6 +5,8 @@
 //     c the centre of the axis-aligned bounding box of the object's Gaussians in frame t; gradient
 //     for the wrists, for c, and for the Gaussian positions (each axis: half to the min, half to
 //     the max point, the first one on ties).
+// Either variant takes an optional per-frame multiplier of each hand's summand (left_scale,
+// right_scale; empty = 1 everywhere), so a caller can hand some (frame, hand) pairs to another term.
 // Partners: tests/ops/test_loss_contact.cpp, docs/losses.md.
 #pragma once
 
@@ -26,6 +28,7 @@ struct ContactInput {
   std::vector<Eigen::Vector3d> object_transl, left_transl, right_transl;  // [T] Γ_o, Γ_l, Γ_r per frame
   std::vector<Eigen::Vector3d> left_wrist, right_wrist;                   // [T] J_l, J_r per frame
   std::vector<std::vector<float>> object_points;                          // [T][n, 3] the object's Gaussians
+  std::vector<double> left_scale, right_scale;  // [T] or empty: each hand's summand × this (finite, >= 0)
 };
 
 struct ContactResult {
@@ -36,7 +39,8 @@ struct ContactResult {
   std::vector<std::vector<float>> object_points;                          // [T][n, 3]
 };
 
-// Throws std::invalid_argument naming the field when frame counts differ or points are malformed.
+// Throws std::invalid_argument naming the field when frame counts differ, points are malformed or a
+// scale is negative or not finite.
 ContactResult contact_loss(const ContactInput& input, const ContactOptions& options = {});
 
 }  // namespace handsplat::ops
