@@ -1,11 +1,25 @@
 # One executable per operation; CTest names are dotted by area (`raster.forward`), so
 # `ctest -R raster.` runs a group. Tests that take over ~20 s carry the label `slow`.
+
+# The headers nearly every suite parses (GoogleTest, Eigen, fmt, the standard library's), precompiled
+# once with the suites' flags and reused by every test executable: 4.9 -> 2.5 s for ops.loss_contact's
+# file, 8.9 -> 7.1 s for train.joint_penetration's, about a minute of the test command's build on two
+# cores. A suite whose flags or definitions differ gets no use of it from GCC and parses the headers
+# itself, so nothing depends on it but build time.
+add_library(handsplat_test_pch OBJECT support/precompiled.cpp)
+target_link_libraries(handsplat_test_pch PRIVATE GTest::gtest Eigen3::Eigen fmt::fmt handsplat_warnings)
+target_precompile_headers(handsplat_test_pch PRIVATE <gtest/gtest.h> <Eigen/Core> <fmt/format.h> <filesystem> <string>
+                          <vector>)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(handsplat_test_pch PRIVATE -O1)
+endif()
 function(handsplat_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   string(REPLACE "." "_" exe "test_${name}")
   add_executable(${exe} ${T_SOURCES})
   target_include_directories(${exe} PRIVATE "${PROJECT_SOURCE_DIR}/tests")
   target_link_libraries(${exe} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main handsplat_warnings)
+  target_precompile_headers(${exe} REUSE_FROM handsplat_test_pch)
   # The suites' own code is set-up and comparisons around the libraries (built with the project's
   # flags): -O1 compiles a test's GoogleTest and Eigen templates 20-25 % faster than -O3 (measured on
   # ops.loss_penetration and train.joint_penetration), and the whole test command has to fit CI's 15
