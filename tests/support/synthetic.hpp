@@ -1,6 +1,6 @@
 // The procedural hand models bundled in data/models, loaded once per test process, and a synthetic
 // sequence written to a folder (models/synth/generator.hpp), and a small training configuration, for
-// the trainer's end-to-end tests.
+// the trainer's end-to-end tests, and the options of a quiet run of one.
 #pragma once
 
 #include <filesystem>
@@ -9,6 +9,7 @@
 #include "handsplat/models/hand_model.hpp"
 #include "handsplat/models/synth/generator.hpp"
 #include "handsplat/train/config.hpp"
+#include "handsplat/train/reconstruct.hpp"
 #include "support/source_dir.hpp"
 
 namespace handsplat::test {
@@ -64,6 +65,21 @@ inline train::TrainConfig short_fit_config() {
   c.joint.iterations = 0;
   c.deterministic = true;
   return c;
+}
+
+// A reconstruction of `seq_dir` into `out_dir` with `config` and the bundled hand models, quiet and
+// without the output files (checkpoints and summary only).
+inline train::ReconstructOptions quiet_run_options(const std::filesystem::path& seq_dir,
+                                                   const std::filesystem::path& out_dir,
+                                                   const train::TrainConfig& config) {
+  train::ReconstructOptions o;
+  o.sequence_dir = seq_dir;
+  o.models_dir = source_dir() / "data" / "models";
+  o.out_dir = out_dir;
+  o.config = config;
+  o.quiet = true;
+  o.write_outputs = false;
+  return o;
 }
 
 }  // namespace handsplat::test

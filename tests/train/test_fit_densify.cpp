@@ -27,14 +27,7 @@ nlohmann::json run(const std::filesystem::path& seq, const std::filesystem::path
     c.single.densify.until = 100;
     c.single.densify.max_gaussians = kCap;
   }
-  train::ReconstructOptions o;
-  o.sequence_dir = seq;
-  o.models_dir = source_dir() / "data" / "models";
-  o.out_dir = out;
-  o.config = c;
-  o.quiet = true;
-  o.write_outputs = false;
-  return train::reconstruct(o);
+  return train::reconstruct(quiet_run_options(seq, out, c));
 }
 
 TEST(FitDensify, DensifiedObjectStaysWithinTheCapAndDoesNotRenderWorse) {

@@ -65,13 +65,7 @@ std::vector<double> initial_hand(const io::HandTrack& h) { return train::hand_tr
 // stage's checkpoint (every agent's track).
 io::TensorArchive joint_result(const std::filesystem::path& seq_dir, const train::TrainConfig& config,
                                const std::filesystem::path& out_dir) {
-  train::ReconstructOptions o;
-  o.sequence_dir = seq_dir;
-  o.models_dir = source_dir() / "data" / "models";
-  o.out_dir = out_dir;
-  o.config = config;
-  o.quiet = true;
-  o.write_outputs = false;
+  auto o = quiet_run_options(seq_dir, out_dir, config);
   o.evaluate = false;
   train::reconstruct(o);
   return io::read_tensor_archive(out_dir / "checkpoints" / "joint.bin");

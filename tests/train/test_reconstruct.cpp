@@ -35,14 +35,7 @@ train::TrainConfig tiny_config() {
 }
 
 train::ReconstructOptions options(const fs::path& out, const train::TrainConfig& c) {
-  train::ReconstructOptions o;
-  o.sequence_dir = source_dir() / "data" / "sample";
-  o.models_dir = source_dir() / "data" / "models";
-  o.out_dir = out;
-  o.config = c;
-  o.quiet = true;
-  o.write_outputs = false;
-  return o;
+  return quiet_run_options(source_dir() / "data" / "sample", out, c);
 }
 
 // Every tensor of every final checkpoint, bit for bit.
