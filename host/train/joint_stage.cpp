@@ -355,9 +355,10 @@ class JointJob {
     opt.variant = box ? ops::ContactVariant::kWristToBoxCentre : ops::ContactVariant::kTranslation;
     for (size_t slot = 0; slot < frames.size(); ++slot) {
       const int t = frames[slot];
-      for (int s = 0; s < 2 && only_beyond; ++s)
-        (s == 0 ? in.left_scale : in.right_scale)
-            .push_back(side[s] && beyond_reach.at(slot)[index_of(side[s])] ? 1.0 : 0.0);
+      if (only_beyond)
+        for (int s = 0; s < 2; ++s)
+          (s == 0 ? in.left_scale : in.right_scale)
+              .push_back(side[s] && beyond_reach.at(slot)[index_of(side[s])] ? 1.0 : 0.0);
       const Eigen::Vector3d ot = track_vec(obj, t, 3);
       if (!box) {
         in.object_transl.push_back(ot);

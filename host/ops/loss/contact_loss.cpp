@@ -46,7 +46,6 @@ ContactResult translation_variant(const ContactInput& in, double w0) {
   for (size_t t = 0; t < T; ++t) {
     for (int side = 0; side < 2; ++side) {
       const double w = w0 * scale_of(in, side, t);
-      if (w == 0.0) continue;
       const Eigen::Vector3d d = in.object_transl[t] - (side == 0 ? in.left_transl[t] : in.right_transl[t]);
       const double n = d.norm();
       r.value += w * n;
