@@ -217,14 +217,19 @@ try {
   check(orbited.db < MIN_BROWSER_PSNR_DB && home.db >= 50,
         `orbiting changes the view (${orbited.db.toFixed(2)} dB) and the button restores it (${home.db.toFixed(2)} dB)`);
 
-  // Hiding every agent leaves the view black.
+  // Hiding every agent leaves the view black. On two loaded cores the redraw can land after the two
+  // animation frames canvasShot waits (a fresh-clone run once read 129 there, then black on rerun), so
+  // the view gets up to 5 s to go black, and must.
   for (const a of info.agents) await page.uncheck(`#agent-${a}`);
-  const black = await page.evaluate(async (src) => {
-    const bitmap = await createImageBitmap(await (await fetch(src)).blob());
-    const ctx = new OffscreenCanvas(bitmap.width, bitmap.height).getContext("2d");
-    ctx.drawImage(bitmap, 0, 0);
-    return Math.max(...ctx.getImageData(0, 0, bitmap.width, bitmap.height).data.filter((_, i) => i % 4 !== 3));
-  }, await canvasShot());
+  const brightest = (src) =>
+    page.evaluate(async (src) => {
+      const bitmap = await createImageBitmap(await (await fetch(src)).blob());
+      const ctx = new OffscreenCanvas(bitmap.width, bitmap.height).getContext("2d");
+      ctx.drawImage(bitmap, 0, 0);
+      return Math.max(...ctx.getImageData(0, 0, bitmap.width, bitmap.height).data.filter((_, i) => i % 4 !== 3));
+    }, src);
+  let black = await brightest(await canvasShot());
+  for (const start = Date.now(); black !== 0 && Date.now() - start < 5000;) black = await brightest(await canvasShot());
   check(black === 0, `with every agent hidden the view is black (brightest value ${black})`);
   for (const a of info.agents) await page.check(`#agent-${a}`);
 
