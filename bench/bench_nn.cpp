@@ -1,11 +1,13 @@
 // LPIPS-VGG benchmarks: conv3x3 forward and input-gradient at the VGG16 layer sizes of a 128x128
 // patch (device time from profiling events, GFLOP/s to compare with clpeak's float16 figure), and
-// the whole LPIPS forward + backward at 128x128 and 256x256 with full VGG16 widths (wall time).
+// the whole LPIPS forward + backward at 128x128 and 256x256 with full VGG16 widths (wall time), and a
+// training step's LPIPS on a 256² frame, whole or on the released code's windows.
 // Partners: ops/nn/layers.hpp, ops/loss/lpips.hpp. HANDSPLAT_BENCH_SMOKE=1 shrinks every size.
 #include <chrono>
 #include <random>
 
 #include "bench_support.hpp"
+#include "handsplat/ops/loss/image_patch.hpp"
 #include "handsplat/ops/loss/lpips.hpp"
 #include "handsplat/ops/nn/layers.hpp"
 #include "handsplat/ref/nn/vgg.hpp"
@@ -116,6 +118,59 @@ BENCHMARK(BM_LpipsForwardBackward)
     ->Args({128, 16})
     ->Args({128, 8})
     ->Args({256, 16})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
+
+// Args: windows, window size (0 windows: the whole frame). LPIPS as a training step costs it on a 256²
+// frame: the target's trunk (a new frame each step), the prediction's forward and backward, on the
+// whole frame or on each window (crop both, compare, add the gradient back), full VGG16 widths.
+void BM_LpipsWindowsOfAFrame(benchmark::State& state) {
+  auto& ctx = context();
+  auto q = ctx.make_queue();
+  const int frame = smoke() ? 32 : 256;
+  const int n = static_cast<int>(state.range(0));
+  const int s = smoke() ? 16 : static_cast<int>(state.range(1));
+  vgg::VggConfig cfg = vgg::VggConfig::vgg16();
+  if (smoke()) cfg.blocks = {{4, 4}, {8, 8}, {8, 8, 8}, {8, 8, 8}, {8, 8, 8}};
+  ops::Lpips lp(ctx, q, ref::nn::random_lpips_weights(cfg, 5));
+  ops::ImagePatch patch(ctx);
+  const size_t N = 3 * static_cast<size_t>(frame) * frame;
+  const auto p = random_floats(N, 6, 0.f, 1.f), t = random_floats(N, 7, 0.f, 1.f);
+  ocl::DeviceBuffer<float> pred(ctx, q, std::span<const float>(p)), target(ctx, q, std::span<const float>(t));
+  ocl::DeviceBuffer<float> v(ctx, q, std::vector<float>(N, 0.f)), pw, tw, vw;
+  auto step = [&] {
+    if (n == 0) {
+      lp.forward(q, pred, target, frame, frame);
+      lp.backward(q, 1.f, v, true);
+      return;
+    }
+    for (int k = 0; k < n; ++k) {
+      // Windows spread over the frame's diagonal (where they lie does not change the cost).
+      const int o = (frame - s) * k / std::max(n - 1, 1);
+      const ops::PatchWindow w{o, o, s};
+      patch.crop(q, pred, 3, frame, frame, w, pw);
+      patch.crop(q, target, 3, frame, frame, w, tw);
+      lp.forward(q, pw, tw, s, s);
+      vw.resize(ctx, pw.size());
+      lp.backward(q, 1.f / static_cast<float>(n), vw, false);
+      patch.add(q, vw, 3, frame, frame, w, v);
+    }
+  };
+  step();  // compile + warm-up
+  q.finish();
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    step();
+    q.finish();
+    state.SetIterationTime(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  state.SetLabel(context().info().name + (n == 0 ? " whole 256² frame" : " windows of a 256² frame"));
+}
+BENCHMARK(BM_LpipsWindowsOfAFrame)
+    ->Args({0, 0})
+    ->Args({4, 64})
+    ->Args({4, 128})
+    ->UseManualTime()
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 

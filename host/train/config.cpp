@@ -33,6 +33,13 @@ void visit_weights(V& v, const std::string& prefix, LossWeights& w, bool stage1)
 }
 
 template <class V>
+void visit_lpips(V& v, const std::string& prefix, LpipsPatchConfig& p) {
+  v(prefix + "patches", p.patches);
+  v(prefix + "patch_size", p.patch_size);
+  v(prefix + "in_mask", p.in_mask);
+}
+
+template <class V>
 void visit_fields(V& v, TrainConfig& c) {
   v("profile", c.profile);
   v("seed", c.seed);
@@ -83,6 +90,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("single.frame_shared_prior", c.single.frame_shared_prior);
   v("single.background", c.single.background);
   v("single.loss_normalization", c.single.loss_normalization);
+  visit_lpips(v, "single.lpips.", c.single.lpips);
   v("single.lbs_target_every", c.single.lbs_target_every);
   v("single.occlusion_band", c.single.occlusion_band);
   v("single.occlusion_band_object", c.single.occlusion_band_object);
@@ -104,6 +112,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.depth_order_keep", c.joint.depth_order_keep);
   v("joint.background", c.joint.background);
   v("joint.loss_normalization", c.joint.loss_normalization);
+  visit_lpips(v, "joint.lpips.", c.joint.lpips);
   visit_weights(v, "joint.weights.", c.joint.weights, false);
   v("raster.tile_height", c.tile_height);
   v("raster.deterministic", c.deterministic);
@@ -239,6 +248,9 @@ TrainConfig paper_profile() {
   c.single.densify.percent_dense = 0.01;
   c.single.densify.min_opacity = 0.005;
   c.single.densify.max_gaussians = 200000;
+  // LPIPS on four 128-pixel windows inside the mask (cfg obj.loss num_patches, patch_size; the sampler's
+  // ratio_mask 0.9), in both stages, as the released code's one loss does.
+  for (LpipsPatchConfig* p : {&c.single.lpips, &c.joint.lpips}) *p = {4, 128, 0.9};
   return c;
 }
 
@@ -363,6 +375,9 @@ TrainConfig fast_profile() {
   // 1's finger pose curls behind the bottle.
   c.joint.depth_order_weight = 100.0;
   c.joint.depth_order_keep = 0.75;
+  // With LPIPS weights installed: four windows of 64 pixels, a quarter of a 256² frame's pixels, where the
+  // released code's 128 would cost what the whole frame does (docs/training.md, "LPIPS on windows").
+  for (LpipsPatchConfig* p : {&c.single.lpips, &c.joint.lpips}) *p = {4, 64, 0.9};
   c.log_every = 10;
   c.checkpoint_every = 200;
   return c;
@@ -490,6 +505,16 @@ void validate(const TrainConfig& c, const std::string& source) {
       bad.push_back(fmt::format("'{}.background' is \"{}\", expected \"black\" or \"random\"", stage, *background));
     if (*norm != "image" && *norm != "mask")
       bad.push_back(fmt::format("'{}.loss_normalization' is \"{}\", expected \"image\" or \"mask\"", stage, *norm));
+  }
+  for (auto [stage, p] : {std::pair{"single", &c.single.lpips}, {"joint", &c.joint.lpips}}) {
+    if (p->patches < 0 || p->patches > kMaxLpipsPatches)
+      bad.push_back(fmt::format("'{}.lpips.patches' is {}, expected 0 (the whole frame) to {}", stage, p->patches,
+                                kMaxLpipsPatches));
+    if (p->patch_size < 16)
+      bad.push_back(fmt::format("'{}.lpips.patch_size' is {}, expected >= 16 pixels (VGG's fifth block needs 16)",
+                                stage, p->patch_size));
+    if (!(p->in_mask >= 0 && p->in_mask <= 1))
+      bad.push_back(fmt::format("'{}.lpips.in_mask' is {}, expected in [0, 1]", stage, p->in_mask));
   }
   {
     const auto& d = c.single.densify;

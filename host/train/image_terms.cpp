@@ -4,6 +4,7 @@
 
 #include <vector>
 
+#include "handsplat/train/lpips_patches.hpp"
 #include "handsplat/train/run_state.hpp"
 
 namespace handsplat::train {
@@ -28,7 +29,7 @@ ops::MaskLossOptions options_of(const LossWeights& w) {
 }  // namespace
 
 ImageTerms::ImageTerms(ocl::Context& ctx, ocl::Queue& q, ImageComparison comparison, const vgg::LpipsWeights* lpips)
-    : ctx_(ctx), cmp_(std::move(comparison)), ssim_(ctx), mask_(ctx, options_of(cmp_.weights)) {
+    : ctx_(ctx), cmp_(std::move(comparison)), ssim_(ctx), mask_(ctx, options_of(cmp_.weights)), patch_(ctx) {
   if (lpips && cmp_.weights.vgg > 0) lpips_.emplace(ctx, q, *lpips);
 }
 
@@ -40,8 +41,41 @@ std::array<float, 3> ImageTerms::background(uint64_t seed, int stage, int agent,
   return b;
 }
 
+std::optional<std::vector<ops::PatchWindow>> ImageTerms::lpips_windows(const DeviceTargets& targets, uint64_t seed,
+                                                                       int stage, int agent, int iteration, int slot,
+                                                                       int H, int W) const {
+  if (!lpips_ || cmp_.lpips.patches == 0) return std::nullopt;
+  const int base = kLpipsPatchSlot + slot * (1 + 2 * kMaxLpipsPatches);
+  return draw_lpips_patches(targets.host_mask, H, W, cmp_.lpips,
+                            [&](int k) { return sample_unit(seed, stage, agent, iteration, base + k); });
+}
+
+double ImageTerms::lpips_term(ocl::Queue& q, const ocl::DeviceBuffer<float>& pred,
+                              const ocl::DeviceBuffer<float>& target,
+                              const std::optional<std::vector<ops::PatchWindow>>& windows, int H, int W, double weight,
+                              ocl::DeviceBuffer<float>& v_pred) {
+  if (!windows) {
+    const double value = lpips_->forward(q, pred, target, H, W);
+    lpips_->backward(q, static_cast<float>(weight), v_pred, true);
+    return value;
+  }
+  // The mean over the windows (the released code's .mean() over its batch of patches).
+  double sum = 0;
+  const double share = windows->empty() ? 0.0 : 1.0 / static_cast<double>(windows->size());
+  for (const ops::PatchWindow& w : *windows) {
+    patch_.crop(q, pred, 3, H, W, w, pred_patch_);
+    patch_.crop(q, target, 3, H, W, w, target_patch_);
+    sum += lpips_->forward(q, pred_patch_, target_patch_, w.size, w.size);
+    v_patch_.resize(ctx_, pred_patch_.size());
+    lpips_->backward(q, static_cast<float>(weight * share), v_patch_, false);
+    patch_.add(q, v_patch_, 3, H, W, w, v_pred);
+  }
+  return sum * share;
+}
+
 ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& frame, const DeviceTargets& targets,
-                                     const std::array<float, 3>& background, int H, int W,
+                                     const std::array<float, 3>& background,
+                                     const std::optional<std::vector<ops::PatchWindow>>& lpips_windows, int H, int W,
                                      ocl::DeviceBuffer<float>& v_color, ocl::DeviceBuffer<float>& v_alpha) {
   const LossWeights& w = cmp_.weights;
   const size_t P = static_cast<size_t>(H) * W;
@@ -49,10 +83,7 @@ ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& fram
   if (!cmp_.released()) {
     out.ssim =
         ssim_.forward_backward(q, frame.color, targets.gt, targets.mask, 3, H, W, static_cast<float>(w.ssim), v_color);
-    if (lpips_) {
-      out.vgg = lpips_->forward(q, frame.color, targets.gt, H, W);
-      lpips_->backward(q, static_cast<float>(w.vgg), v_color, true);
-    }
+    if (lpips_) out.vgg = lpips_term(q, frame.color, targets.gt, lpips_windows, H, W, w.vgg, v_color);
   } else if (w.ssim > 0 || lpips_) {
     // SSIM and LPIPS of the render inside the mask over b against the frame likewise: the released
     // code's whole-image SSIM scaled by the mask's share of the image ("mask"), or the masked SSIM
@@ -67,10 +98,7 @@ ImageTermValues ImageTerms::evaluate(ocl::Queue& q, const ops::RasterFrame& fram
       out.ssim = scale * ssim_.forward_backward(q, composite_, targets.composite, per_area ? ones_ : targets.mask, 3, H,
                                                 W, static_cast<float>(w.ssim * scale), v_composite_);
     }
-    if (lpips_) {
-      out.vgg = lpips_->forward(q, composite_, targets.composite, H, W);
-      lpips_->backward(q, static_cast<float>(w.vgg), v_composite_, true);
-    }
+    if (lpips_) out.vgg = lpips_term(q, composite_, targets.composite, lpips_windows, H, W, w.vgg, v_composite_);
     mask_.composite_vjp(q, v_composite_, targets.mask, 3, H, W, v_color);
   }
 

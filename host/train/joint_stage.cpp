@@ -160,7 +160,8 @@ class JointJob {
         v_alpha_.resize(ctx_, static_cast<size_t>(H) * W);
         v_alpha_.fill(q_, 0.f);
       }
-      image_sum += images_.evaluate(q_, frame_, targets_, background, H, W, v_color_, v_alpha_);
+      const auto windows = images_.lpips_windows(targets_, cfg_.seed, kStageJoint, 0, it, slot, H, W);
+      image_sum += images_.evaluate(q_, frame_, targets_, background, windows, H, W, v_color_, v_alpha_);
       scene_.backward(q_, frame_, v_color_, images_.has_silhouette() ? &v_alpha_ : nullptr);
       if (cfg_.joint.learn_global_orient) {
         for (size_t h : hands_) {

@@ -14,11 +14,11 @@ ops::RasterOptions raster_options(const TrainConfig& c) {
 }
 
 ImageComparison single_comparison(const TrainConfig& c) {
-  return {c.single.background, c.single.loss_normalization, c.single.weights};
+  return {c.single.background, c.single.loss_normalization, c.single.weights, c.single.lpips};
 }
 
 ImageComparison joint_comparison(const TrainConfig& c) {
-  return {c.joint.background, c.joint.loss_normalization, c.joint.weights};
+  return {c.joint.background, c.joint.loss_normalization, c.joint.weights, c.joint.lpips};
 }
 
 ops::AgentConfig agent_config(const AgentsConfig& a, uint64_t seed, int agent, bool hand) {

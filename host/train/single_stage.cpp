@@ -132,7 +132,9 @@ class SingleJob {
       v_alpha_.resize(ctx_, P);
       v_alpha_.fill(q_, 0.f);
     }
-    images_.report(images_.evaluate(q_, frame_, targets_, background, H, W, v_color_, v_alpha_), 1.0, report);
+    const auto windows =
+        images_.lpips_windows(targets_, cfg_.seed, kStageSingle, static_cast<int>(model_.spec().which), it, 0, H, W);
+    images_.report(images_.evaluate(q_, frame_, targets_, background, windows, H, W, v_color_, v_alpha_), 1.0, report);
     const ocl::DeviceBuffer<float>* v_alpha = images_.has_silhouette() ? &v_alpha_ : nullptr;
     raster_.backward(q_, gauss_, frame_, v_color_, v_alpha, nullptr, ggrads_);
     if (densify_) densify_->accumulate(q_, frame_, model_.size(), it);

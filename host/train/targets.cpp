@@ -79,6 +79,7 @@ void TargetImages::upload(const ocl::Context& ctx, ocl::Queue& q, int t, std::op
   out.gt.write(q, gt);
   out.mask.write(q, mask);
   out.union_mask.write(q, u);
+  out.host_mask = std::move(mask);
 }
 
 std::optional<double> masked_psnr(const std::vector<float>& pred, const std::vector<float>& gt,

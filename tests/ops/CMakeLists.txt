@@ -14,6 +14,7 @@ handsplat_oclgrind_test(ops.raster_backward
 handsplat_oclgrind_test(ops.radix_sort "RadixSortTest.ExtremeKeys:RadixSortTest.RejectsShortBuffers")
 handsplat_oclgrind_test(ops.loss_lbs "LossLbs.*")
 handsplat_oclgrind_test(ops.loss_mask "LossMask.L1AndL2OnOddSizes:LossMask.EmptyAndFullMasks:LossMask.UnionIsPixelwiseMax")
+handsplat_oclgrind_test(ops.image_patch "ImagePatchTest.*")
 handsplat_oclgrind_test(ops.loss_reg "LossReg.ColorMatchesReference:LossReg.ScaleMatchesReference:LossReg.EmptyAndMismatched")
 handsplat_oclgrind_test(ops.loss_ssim "LossSsim.IdenticalImagesGiveZeroLoss:LossSsim.EmptyMaskIsZeroAndLeavesGradient")
 handsplat_oclgrind_test(ops.optim_adam "OptimAdam.*")

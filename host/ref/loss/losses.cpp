@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstddef>
 #include <stdexcept>
+#include <string>
 
 namespace handsplat::ref {
 namespace {
@@ -134,6 +135,39 @@ std::vector<double> mask_composite(const std::vector<double>& x, const std::vect
     for (size_t p = 0; p < P; ++p) out[c * P + p] = mask[p] * x[c * P + p] + (1.0 - mask[p]) * b;
   }
   return out;
+}
+
+namespace {
+void check_patch(const char* op, size_t image_size, int channels, int height, int width, int x0, int y0, int size) {
+  if (channels < 1 || height < 0 || width < 0 || image_size != static_cast<size_t>(channels) * height * width)
+    throw std::invalid_argument(std::string(op) + ": image size mismatch");
+  if (size < 1 || x0 < 0 || y0 < 0 || x0 + size > width || y0 + size > height)
+    throw std::invalid_argument(std::string(op) + ": window outside the image");
+}
+}  // namespace
+
+std::vector<double> image_patch(const std::vector<double>& image, int channels, int height, int width, int x0, int y0,
+                                int size) {
+  check_patch("ref::image_patch", image.size(), channels, height, width, x0, y0, size);
+  std::vector<double> out(static_cast<size_t>(channels) * size * size);
+  for (int c = 0; c < channels; ++c)
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x)
+        out[(static_cast<size_t>(c) * size + y) * size + x] =
+            image[(static_cast<size_t>(c) * height + y0 + y) * width + x0 + x];
+  return out;
+}
+
+void image_patch_add(const std::vector<double>& v_patch, int channels, int height, int width, int x0, int y0, int size,
+                     std::vector<double>& v_image) {
+  check_patch("ref::image_patch_add", v_image.size(), channels, height, width, x0, y0, size);
+  if (v_patch.size() != static_cast<size_t>(channels) * size * size)
+    throw std::invalid_argument("ref::image_patch_add: patch size mismatch");
+  for (int c = 0; c < channels; ++c)
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x)
+        v_image[(static_cast<size_t>(c) * height + y0 + y) * width + x0 + x] +=
+            v_patch[(static_cast<size_t>(c) * size + y) * size + x];
 }
 
 LossGrad lbs_loss(const std::vector<double>& weights, const std::vector<double>& targets) {

@@ -34,6 +34,18 @@ struct LossWeights {
   double smooth_pose = 0.0;
 };
 
+// Where L_basic's LPIPS compares the images (train/lpips_patches.hpp). The released code scores it on
+// `patches` square windows of `patch_size` pixels (bigs/utils/sampler.py, cfg obj.loss: 4 of 128), each
+// centred on a pixel of the mask with probability `in_mask` for the whole draw (its ratio_mask 0.9),
+// anywhere in the frame otherwise, and averages over the windows. 0 patches = the whole frame.
+inline constexpr int kMaxLpipsPatches = 64;  // the draws of one comparison use 1 + 2 x this hash slots
+
+struct LpipsPatchConfig {
+  int patches = 0;
+  int patch_size = 128;
+  double in_mask = 0.9;
+};
+
 struct AgentsConfig {
   int hand_gaussians = 50000;
   int object_gaussians = 20000;
@@ -126,6 +138,7 @@ struct SingleStageConfig {
   // in-mask L1 divided by the mask's area, the background term by the background's area and SSIM of
   // the composited images scaled by the mask's share of the image.
   std::string loss_normalization = "image";
+  LpipsPatchConfig lpips;  // single.lpips.*: where the LPIPS term compares (the whole frame by default)
   // Iterations between recomputations of the hands' L_LBS targets at the current centres (K = 6
   // nearest model vertices, kept where exp(−L1/0.02) > 0.9, the released code); 0 = frozen at
   // initialisation.
@@ -176,6 +189,7 @@ struct JointStageConfig {
   // single.background and single.loss_normalization do for one agent (train/image_terms.hpp).
   std::string background = "black";
   std::string loss_normalization = "image";
+  LpipsPatchConfig lpips;  // joint.lpips.*: windows inside the union of the masks
   LossWeights weights;
 };
 

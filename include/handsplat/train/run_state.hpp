@@ -90,5 +90,7 @@ int sample_frame(uint64_t seed, int stage, int agent, int iteration, int slot, i
 // kBackgroundSlot + channel).
 double sample_unit(uint64_t seed, int stage, int agent, int iteration, int slot);
 inline constexpr int kBackgroundSlot = 1000;
+// LPIPS's windows use kLpipsPatchSlot + slot·(1 + 2·kMaxLpipsPatches) + k (train/lpips_patches.hpp).
+inline constexpr int kLpipsPatchSlot = 1000000;
 
 }  // namespace handsplat::train

@@ -17,6 +17,7 @@ struct DeviceTargets {
   ocl::DeviceBuffer<float> mask;        // [H, W] the agent's mask (stage 2: the union)
   ocl::DeviceBuffer<float> union_mask;  // [H, W] every present agent's mask
   ocl::DeviceBuffer<float> composite;   // [3, H, W] gt + (1 − mask)·b, when uploaded with a background
+  std::vector<float> host_mask;         // [H, W] the mask on the host, where LPIPS's windows are drawn
   double mask_area = 0.0;               // Σ mask
   double background_area = 0.0;         // Σ (1 − union_mask)
 };

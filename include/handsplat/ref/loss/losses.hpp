@@ -34,6 +34,13 @@ MaskLossD mask_loss(const std::vector<double>& pred, const std::vector<double>& 
 std::vector<double> mask_composite(const std::vector<double>& x, const std::vector<double>& mask, int channels,
                                    const std::vector<double>& background);
 
+// image[:, y0 : y0 + size, x0 : x0 + size] of a [C, H, W] image, [C, size, size]; and its adjoint, v_image
+// (sized [C, H, W]) += v_patch at the window. Both throw std::invalid_argument when the window leaves the image.
+std::vector<double> image_patch(const std::vector<double>& image, int channels, int height, int width, int x0, int y0,
+                                int size);
+void image_patch_add(const std::vector<double>& v_patch, int channels, int height, int width, int x0, int y0, int size,
+                     std::vector<double>& v_image);
+
 // Mean over n·16 of (w − t)²; grad with respect to w.
 LossGrad lbs_loss(const std::vector<double>& weights, const std::vector<double>& targets);
 
