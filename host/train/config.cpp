@@ -110,6 +110,7 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.depth_order_weight", c.joint.depth_order_weight);
   v("joint.depth_order_margin", c.joint.depth_order_margin);
   v("joint.depth_order_keep", c.joint.depth_order_keep);
+  v("joint.depth_order_behind_weight", c.joint.depth_order_behind_weight);
   v("joint.background", c.joint.background);
   v("joint.loss_normalization", c.joint.loss_normalization);
   visit_lpips(v, "joint.lpips.", c.joint.lpips);
@@ -494,6 +495,7 @@ void validate(const TrainConfig& c, const std::string& source) {
   non_negative("joint.contact_weight", c.joint.contact_weight);
   non_negative("joint.penetration_weight", c.joint.penetration_weight);
   non_negative("joint.depth_order_weight", c.joint.depth_order_weight);
+  non_negative("joint.depth_order_behind_weight", c.joint.depth_order_behind_weight);
   non_negative("joint.depth_order_margin", c.joint.depth_order_margin);
   if (!(c.joint.depth_order_keep > 0 && c.joint.depth_order_keep <= 1))
     bad.push_back(fmt::format("'joint.depth_order_keep' is {}, expected in (0, 1]", c.joint.depth_order_keep));

@@ -29,17 +29,22 @@ std::vector<float> posed_mesh_depth(const raster::Camera& camera, const io::TriM
   return mesh_depth(camera, placed, mesh.faces);
 }
 
-HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces,
-                                const cv::Mat& mask, std::span<const float> object_depth,
-                                const ops::DepthOrderOptions& options) {
+namespace {
+
+void check_mask(const char* name, const raster::Camera& camera, const cv::Mat& mask) {
   if (mask.type() != CV_8UC1 || mask.cols != camera.width || mask.rows != camera.height || !mask.isContinuous())
     throw std::invalid_argument(
-        fmt::format("hand_depth_order: mask is {}x{} of type {}, expected a continuous {}x{} "
+        fmt::format("hand_depth_order: {} is {}x{} of type {}, expected a continuous {}x{} "
                     "CV_8UC1",
-                    mask.cols, mask.rows, mask.type(), camera.width, camera.height));
+                    name, mask.cols, mask.rows, mask.type(), camera.width, camera.height));
+}
+
+// The order inside `mask` (eroded by 3x3) between the hand's visible surface `surface` (its z-buffer) and
+// the object's, one point per pixel.
+ops::DepthOrderResult order_inside(const raster::Camera& camera, const std::vector<float>& surface, const cv::Mat& mask,
+                                   std::span<const float> object_depth, const ops::DepthOrderOptions& options) {
   cv::Mat interior;
   cv::erode(mask, interior, cv::Mat::ones(3, 3, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-  const auto surface = mesh_depth(camera, vertices, faces);
   const Eigen::Matrix3d Rt = camera.rotation().transpose();
   const Eigen::Vector3d tc = camera.translation();
   ops::DepthOrderInput in;
@@ -58,11 +63,32 @@ HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3&
     }
   in.mask = std::span<const uint8_t>(interior.ptr<uint8_t>(), interior.total());
   in.object_depth = object_depth;
-  HandDepthOrder r;
   ops::DepthOrderOptions o = options;
   o.cell = 1;  // one point per pixel already
-  r.loss = ops::depth_order_loss(camera, in, o);
+  return ops::depth_order_loss(camera, in, o);
+}
+
+}  // namespace
+
+HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces,
+                                const cv::Mat& mask, std::span<const float> object_depth,
+                                const ops::DepthOrderOptions& options, const cv::Mat& occluded,
+                                const ops::DepthOrderOptions& behind_options) {
+  check_mask("mask", camera, mask);
+  const bool behind = behind_options.weight > 0 && !occluded.empty();
+  if (behind) check_mask("occluded", camera, occluded);
+  const auto surface = mesh_depth(camera, vertices, faces);
+  HandDepthOrder r;
+  ops::DepthOrderOptions front = options;
+  front.behind = false;
+  r.loss = order_inside(camera, surface, mask, object_depth, front);
   for (size_t k = 0; k < r.loss.points.size(); ++k) r.v_transl[static_cast<int>(k % 3)] += r.loss.points[k];
+  if (behind) {
+    ops::DepthOrderOptions back = behind_options;
+    back.behind = true;
+    r.behind = order_inside(camera, surface, occluded, object_depth, back);
+    for (size_t k = 0; k < r.behind.points.size(); ++k) r.v_transl[static_cast<int>(k % 3)] += r.behind.points[k];
+  }
   return r;
 }
 

@@ -89,8 +89,9 @@ class JointJob {
     if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
     if (object_ >= 0 && (cfg_.joint.penetration_weight > 0 || surface_contact()) && !hands_.empty()) build_sdf();
     const auto& obj = shared.sequence->initial.object;
-    depth_order_ =
-        object_ >= 0 && !hands_.empty() && cfg_.joint.depth_order_weight > 0 && obj && obj->mesh.num_faces() > 0;
+    depth_order_ = object_ >= 0 && !hands_.empty() &&
+                   (cfg_.joint.depth_order_weight > 0 || cfg_.joint.depth_order_behind_weight > 0) && obj &&
+                   obj->mesh.num_faces() > 0;
   }
 
   StageResult run(const std::filesystem::path& checkpoint, bool resume) {
@@ -287,17 +288,33 @@ class JointJob {
   double depth_order_frame(int t, std::vector<Eigen::Vector3d>& gamma) {
     const auto& seq = *shared_.sequence;
     const auto& depth = object_depth(t);
+    const auto& masks = seq.frames[t].masks;
+    // Where the frame shows the object and neither hand: a hand surface there is behind the object.
+    cv::Mat occluded;
+    if (cfg_.joint.depth_order_behind_weight > 0) {
+      const cv::Mat& object_mask = masks[static_cast<size_t>(agents_[object_]->spec().which)];
+      if (!object_mask.empty()) {
+        occluded = object_mask.clone();
+        for (size_t h : hands_) {
+          const cv::Mat& m = masks[static_cast<size_t>(agents_[h]->spec().which)];
+          if (!m.empty()) occluded.setTo(0, m);
+        }
+      }
+    }
+    const ops::DepthOrderOptions front{cfg_.joint.depth_order_weight, cfg_.joint.depth_order_margin, 1,
+                                       cfg_.joint.depth_order_keep};
+    const ops::DepthOrderOptions back{cfg_.joint.depth_order_behind_weight, cfg_.joint.depth_order_margin, 1,
+                                      cfg_.joint.depth_order_keep, true};
     double sum = 0;
     for (size_t h : hands_) {
-      const cv::Mat& mask = seq.frames[t].masks[static_cast<size_t>(agents_[h]->spec().which)];
+      const cv::Mat& mask = masks[static_cast<size_t>(agents_[h]->spec().which)];
       if (mask.empty()) continue;
       const AgentModel& hand = *agents_[h];
       const auto p = models::HandParams::from_vector(
           Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t)));
-      const auto r = hand_depth_order(
-          seq.intrinsics.camera(), hand.spec().hand->forward(p).vertices, hand.spec().hand->data().faces, mask, depth,
-          {cfg_.joint.depth_order_weight, cfg_.joint.depth_order_margin, 1, cfg_.joint.depth_order_keep});
-      sum += r.loss.value;
+      const auto r = hand_depth_order(seq.intrinsics.camera(), hand.spec().hand->forward(p).vertices,
+                                      hand.spec().hand->data().faces, mask, depth, front, occluded, back);
+      sum += r.loss.value + r.behind.value;
       gamma[h] += r.v_transl;
     }
     return sum;

@@ -1,8 +1,8 @@
 // The depth-order term (host/ops/loss/depth_order_loss.cpp) against a brute-force reference written
 // here cell by cell (every point tested against every cell), its gradient against central finite
 // differences of a rigid shift of the hand (what Γ does) in a camera that is not the world's, the
-// nearest candidate of a cell alone counting, exactly zero for a hand in front, empty inputs, and
-// bad input refused by name.
+// nearest candidate of a cell alone counting, exactly zero for a hand in front (behind, in the reverse
+// order), empty inputs, and bad input refused by name; each in both orders.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -46,8 +46,9 @@ struct Scene {
 };
 
 // A hand-like cloud around z = 0.5, a random blob mask, and the object covering a rectangle of the image:
-// over most of it a surface nearer than the hand (tilted), over the rest one further away.
-Scene random_scene(unsigned seed, bool rotated) {
+// over most of it a surface nearer than the hand (tilted), over the rest one further away; `flipped`
+// swaps the two, so that in the reverse order (behind) most of the cells are out of order too.
+Scene random_scene(unsigned seed, bool rotated, bool flipped = false) {
   Scene s;
   s.camera = test_camera(rotated);
   const int W = s.camera.width, H = s.camera.height;
@@ -60,7 +61,8 @@ Scene random_scene(unsigned seed, bool rotated) {
       const double dx = (x - 17.0) / 12, dy = (y - 15.0) / 10;
       s.mask[y * W + x] = dx * dx + dy * dy + 0.3 * u(rng) < 1.0;
       if (x >= 6 && x < 33 && y >= 3 && y < 26)
-        s.depth[y * W + x] = static_cast<float>(x < 26 ? 0.44 + 0.001 * y : 0.6 - 0.001 * x);
+        s.depth[y * W + x] = static_cast<float>(flipped ? (x < 26 ? 0.56 + 0.001 * y : 0.4 + 0.001 * x)
+                                                        : (x < 26 ? 0.44 + 0.001 * y : 0.6 - 0.001 * x));
     }
   for (int i = 0; i < 600; ++i) add_point(s.camera, {0.2 * u(rng), 0.15 * u(rng), 0.5 + 0.04 * u(rng)}, s.points);
   add_point(s.camera, {0.0, 0.0, -0.3}, s.points);  // behind the camera
@@ -86,7 +88,8 @@ double reference_value(const raster::Camera& c, const DepthOrderInput& in, const
         if (px / o.cell != cx || py / o.cell != cy) continue;
         const size_t p = static_cast<size_t>(py) * W + px;
         if (!in.mask[p] || !std::isfinite(in.object_depth[p])) continue;
-        if (x.z() < best) best = x.z(), gap = x.z() - in.object_depth[p] + o.margin;
+        const double ahead = x.z() - in.object_depth[p];
+        if (x.z() < best) best = x.z(), gap = (o.behind ? -ahead : ahead) + o.margin;
       }
       if (std::isfinite(best)) gaps.push_back(gap);
     }
@@ -99,20 +102,21 @@ double reference_value(const raster::Camera& c, const DepthOrderInput& in, const
 }
 
 TEST(LossDepthOrder, MatchesBruteForceReference) {
-  for (const bool rotated : {false, true})
-    for (const int cell : {1, 2, 5})
-      for (const double margin : {0.0, 0.004})
-        for (const double keep : {1.0, 0.8, 0.5}) {
-          const Scene s = random_scene(11 + cell, rotated);
-          const DepthOrderOptions o{3.0, margin, cell, keep};
-          const auto r = depth_order_loss(s.camera, s.input(), o);
-          const double ref = reference_value(s.camera, s.input(), o);
-          ASSERT_GT(r.value, 0.0) << "the scene must put some of the kept cells behind the object";
-          ASSERT_LT(r.behind, r.cells) << "and part in front";
-          // Both sum the same doubles from the same float inputs, in another order.
-          EXPECT_NEAR(r.value, ref, 1e-12 * ref + 1e-300)
-              << "cell " << cell << " margin " << margin << " keep " << keep << " rotated " << rotated;
-        }
+  for (const bool behind : {false, true})
+    for (const bool rotated : {false, true})
+      for (const int cell : {1, 2, 5})
+        for (const double margin : {0.0, 0.004})
+          for (const double keep : {1.0, 0.8, 0.5}) {
+            const Scene s = random_scene(11 + cell, rotated, behind);
+            const DepthOrderOptions o{3.0, margin, cell, keep, behind};
+            const auto r = depth_order_loss(s.camera, s.input(), o);
+            const double ref = reference_value(s.camera, s.input(), o);
+            ASSERT_GT(r.value, 0.0) << "the scene must put some of the kept cells behind the object";
+            ASSERT_LT(r.out_of_order, r.cells) << "and part in front";
+            // Both sum the same doubles from the same float inputs, in another order.
+            EXPECT_NEAR(r.value, ref, 1e-12 * ref + 1e-300) << "cell " << cell << " margin " << margin << " keep "
+                                                            << keep << " rotated " << rotated << " behind " << behind;
+          }
 }
 
 // One point per cell, each at its pixel's centre, so that a shift of 1e-5 m (about 0.001 px) moves no
@@ -137,27 +141,28 @@ Scene grid_scene(bool rotated) {
 TEST(LossDepthOrder, RigidShiftGradientMatchesFiniteDifferences) {
   for (const bool rotated : {false, true}) {
     const Scene s = grid_scene(rotated);
-    for (const double keep : {1.0, 0.5}) {
-      const DepthOrderOptions o{2.0, 0.001, 2, keep};
-      const auto r = depth_order_loss(s.camera, s.input(), o);
-      ASSERT_GT(r.behind, 10);
-      const double h = 1e-5;
-      for (int k = 0; k < 3; ++k) {
-        double analytic = 0;
-        for (size_t i = 0; i * 3 < r.points.size(); ++i) analytic += r.points[i * 3 + k];
-        Scene plus = s, minus = s;
-        for (size_t i = 0; i * 3 < s.points.size(); ++i) {
-          plus.points[i * 3 + k] += static_cast<float>(h);
-          minus.points[i * 3 + k] -= static_cast<float>(h);
+    for (const double keep : {1.0, 0.5})
+      for (const bool behind : {false, true}) {
+        const DepthOrderOptions o{2.0, 0.001, 2, keep, behind};
+        const auto r = depth_order_loss(s.camera, s.input(), o);
+        ASSERT_GT(r.out_of_order, 10);
+        const double h = 1e-5;
+        for (int k = 0; k < 3; ++k) {
+          double analytic = 0;
+          for (size_t i = 0; i * 3 < r.points.size(); ++i) analytic += r.points[i * 3 + k];
+          Scene plus = s, minus = s;
+          for (size_t i = 0; i * 3 < s.points.size(); ++i) {
+            plus.points[i * 3 + k] += static_cast<float>(h);
+            minus.points[i * 3 + k] -= static_cast<float>(h);
+          }
+          const double fd =
+              (depth_order_loss(s.camera, plus.input(), o).value - depth_order_loss(s.camera, minus.input(), o).value) /
+              (2 * h);
+          // The points are floats: the shift carries a rounding of up to 3e-8 m of 1e-5 (0.3 %).
+          EXPECT_NEAR(analytic, fd, 5e-3 * std::abs(analytic) + 1e-9)
+              << "axis " << k << " rotated " << rotated << " keep " << keep << " behind " << behind;
         }
-        const double fd =
-            (depth_order_loss(s.camera, plus.input(), o).value - depth_order_loss(s.camera, minus.input(), o).value) /
-            (2 * h);
-        // The points are floats: the shift carries a rounding of up to 3e-8 m of 1e-5 (0.3 %).
-        EXPECT_NEAR(analytic, fd, 5e-3 * std::abs(analytic) + 1e-9)
-            << "axis " << k << " rotated " << rotated << " keep " << keep;
       }
-    }
   }
 }
 
@@ -199,14 +204,36 @@ TEST(LossDepthOrder, HandInFrontIsExactlyZeroAndTheMarginCounts) {
   }
   auto r = depth_order_loss(s.camera, s.input(), {5.0, 0.0, 2});
   EXPECT_GT(r.cells, 100);
-  EXPECT_EQ(r.behind, 0);
+  EXPECT_EQ(r.out_of_order, 0);
   EXPECT_EQ(r.value, 0.0);
   for (double g : r.points) EXPECT_EQ(g, 0.0);
   // A 2 cm margin asks for more than the 1 cm there is: every cell is short by 1 cm.
   r = depth_order_loss(s.camera, s.input(), {5.0, 0.02, 2});
-  EXPECT_EQ(r.behind, r.cells);
+  EXPECT_EQ(r.out_of_order, r.cells);
   EXPECT_NEAR(r.value, 5.0 * 0.01 * 0.01, 1e-8);
-  EXPECT_NEAR(r.max_behind, 0.01, 1e-6);
+  EXPECT_NEAR(r.max_shortfall, 0.01, 1e-6);
+  // The same hand must be behind where the frame shows the object over it: every cell is 1 cm short,
+  // and the gradient pushes it away from the camera (+z in the camera frame).
+  r = depth_order_loss(s.camera, s.input(), {5.0, 0.0, 2, 1.0, true});
+  EXPECT_EQ(r.out_of_order, r.cells);
+  EXPECT_NEAR(r.value, 5.0 * 0.01 * 0.01, 1e-8);
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i * 3 < r.points.size(); ++i)
+    v += Eigen::Vector3d(r.points[i * 3], r.points[i * 3 + 1], r.points[i * 3 + 2]);
+  EXPECT_LT((s.camera.rotation() * v).z(), 0.0) << "descent moves the hand deeper";
+  // 2 cm deeper than the object: behind, exactly zero.
+  for (size_t i = 0; i * 3 < s.points.size(); ++i) {
+    Eigen::Vector3d x =
+        s.camera.rotation() * Eigen::Vector3d(s.points[i * 3], s.points[i * 3 + 1], s.points[i * 3 + 2]) +
+        s.camera.translation();
+    x *= 0.52 / x.z();
+    const Eigen::Vector3d w = s.camera.rotation().transpose() * (x - s.camera.translation());
+    for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(w[k]);
+  }
+  r = depth_order_loss(s.camera, s.input(), {5.0, 0.01, 2, 1.0, true});
+  EXPECT_EQ(r.out_of_order, 0);
+  EXPECT_EQ(r.value, 0.0);
+  for (double g : r.points) EXPECT_EQ(g, 0.0);
 }
 
 // keep < 1 judges the hand as a whole: the cells most in front decide, the rest do not count.
@@ -219,11 +246,11 @@ TEST(LossDepthOrder, KeepLetsAFewCellsBehindGo) {
     for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(s.points[i * 3 + k] * z / z0);
   }
   auto all = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 2, 1.0});
-  EXPECT_EQ(all.behind, static_cast<int>(n * 3 / 10));
+  EXPECT_EQ(all.out_of_order, static_cast<int>(n * 3 / 10));
   EXPECT_NEAR(all.value, 0.3 * 0.02 * 0.02, 0.01 * 0.3 * 0.02 * 0.02);
   auto half = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 2, 0.5});
   EXPECT_EQ(half.kept, (all.cells + 1) / 2);
-  EXPECT_EQ(half.behind, all.behind);  // still counted, not penalised
+  EXPECT_EQ(half.out_of_order, all.out_of_order);  // still counted, not penalised
   EXPECT_EQ(half.value, 0.0);
   for (double g : half.points) EXPECT_EQ(g, 0.0);
   // With the whole hand behind, the half nearest the object is pulled and the far half is not.
@@ -232,7 +259,7 @@ TEST(LossDepthOrder, KeepLetsAFewCellsBehindGo) {
     for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(s.points[i * 3 + k] * z / z0);
   }
   half = depth_order_loss(s.camera, s.input(), {1.0, 0.0, 2, 0.5});
-  EXPECT_EQ(half.behind, half.cells);
+  EXPECT_EQ(half.out_of_order, half.cells);
   for (size_t i = 0; i < n; ++i) {
     if (i < static_cast<size_t>(half.kept))
       EXPECT_GT(half.points[i * 3 + 2], 0.0) << i;

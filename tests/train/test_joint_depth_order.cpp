@@ -35,8 +35,11 @@ Eigen::Vector3d transl_of(const std::vector<double>& track, int t) {
   return Eigen::Map<const Eigen::Vector3d>(track.data() + t * kP + models::kGammaOffset);
 }
 
-// The term's unweighted value for one hand in one frame with the hand's parameters from `track`.
-double order_violation(const io::Sequence& seq, io::Agent side, int t, const std::vector<double>& track) {
+// The term's unweighted value for one hand in one frame with the hand's parameters from `track`: the
+// order in front inside the hand's mask, or with `behind` the order behind where the frame shows the
+// object and no hand.
+double order_violation(const io::Sequence& seq, io::Agent side, int t, const std::vector<double>& track,
+                       bool behind = false) {
   const auto& obj = *seq.initial.object;
   std::vector<double> A(12);
   const Eigen::Matrix3d R = models::rodrigues_d(obj.rotation[t]);
@@ -48,9 +51,13 @@ double order_violation(const io::Sequence& seq, io::Agent side, int t, const std
   const auto depth = train::posed_mesh_depth(camera, obj.mesh, A);
   const auto p = models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(track.data() + t * kP));
   const auto& hand = procedural_hand(side);
-  return train::hand_depth_order(camera, hand.forward(p).vertices, hand.data().faces,
-                                 seq.frames[t].masks[static_cast<size_t>(side)], depth, {1.0, 0.0, 1})
-      .loss.value;
+  const auto& masks = seq.frames[t].masks;
+  cv::Mat occluded = masks[static_cast<size_t>(io::Agent::kObject)].clone();
+  for (const auto h : {io::Agent::kRight, io::Agent::kLeft}) occluded.setTo(0, masks[static_cast<size_t>(h)]);
+  const auto r =
+      train::hand_depth_order(camera, hand.forward(p).vertices, hand.data().faces, masks[static_cast<size_t>(side)],
+                              depth, {1.0, 0.0, 1}, occluded, {1.0, 0.0, 1});
+  return behind ? r.behind.value : r.loss.value;
 }
 
 std::vector<double> track_of(const io::HandTrack& h) { return train::hand_track_values(h).values; }
@@ -116,6 +123,69 @@ TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
     }
   }
   EXPECT_GE(hidden, 4) << "the shift must hide hands behind the box in several frames for the test to mean anything";
+}
+
+// The reverse order: the same hands moved 3 cm nearer the camera. Where the box hides part of a hand
+// in the frame, that part now lies in front of the box; the behind term alone must send it back behind,
+// towards the truth, and leave the hands it has no say on, and exact hands, where they are.
+TEST(JointDepthOrder, HandsDrawnOverTheObjectGoBackBehind) {
+  TempDir dir("joint_depth_order_behind");
+  write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
+  io::Sequence seq = io::load_sequence(dir.path() / "exact");
+  const io::Sequence exact = seq;
+  for (auto* h : {&*seq.initial.right, &*seq.initial.left})
+    for (auto& g : h->transl) g.z() -= kShift;
+  io::write_sequence(dir.path() / "front", seq);
+
+  auto c = tiny_train_config(512);
+  c.single.iterations = 30;
+  c.single.learn_frame_params = false;
+  c.joint.iterations = 60;
+  c.joint.batch_frames = 2;
+  c.joint.contact_weight = 0.0;
+  c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background =
+      c.joint.weights.silhouette = 0.0;
+  c.joint.depth_order_weight = 0.0;
+  c.joint.depth_order_behind_weight = 100.0;
+  c.joint.depth_order_keep = 1.0;
+  auto joint = [&](const std::string& sequence) {
+    train::ReconstructOptions o;
+    o.sequence_dir = dir.path() / sequence;
+    o.models_dir = source_dir() / "data" / "models";
+    o.out_dir = dir.path() / (sequence + "_out");
+    o.config = c;
+    o.quiet = true;
+    o.write_outputs = false;
+    o.evaluate = false;
+    train::reconstruct(o);
+    return io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin");
+  };
+  const auto moved = joint("front"), kept = joint("exact");
+  int drawn_over = 0;
+  for (const auto side : {io::Agent::kRight, io::Agent::kLeft}) {
+    const std::string name = side == io::Agent::kRight ? "right" : "left";
+    const auto& truth = side == io::Agent::kRight ? *exact.initial.right : *exact.initial.left;
+    const auto exact_track = track_of(truth),
+               shifted = track_of(side == io::Agent::kRight ? *seq.initial.right : *seq.initial.left);
+    const auto after = moved.doubles(name + "/track"), after_exact = kept.doubles(name + "/track");
+    for (int t = 0; t < seq.num_frames(); ++t) {
+      EXPECT_EQ(transl_of(after_exact, t), transl_of(exact_track, t)) << name << " frame " << t;
+      const double before = order_violation(seq, side, t, shifted, true);
+      const double error0 = (transl_of(shifted, t) - truth.transl[t]).norm();
+      const double error1 = (transl_of(after, t) - truth.transl[t]).norm();
+      std::printf("%s frame %d: behind violation %.3g -> %.3g m², |Γ − Γ_true| %.1f -> %.1f mm\n", name.c_str(), t,
+                  before, order_violation(seq, side, t, after, true), error0 * 1e3, error1 * 1e3);
+      if (before == 0) {
+        EXPECT_EQ(transl_of(after, t), transl_of(shifted, t)) << name << " frame " << t << ": nothing to correct";
+        continue;
+      }
+      ++drawn_over;
+      EXPECT_LT(order_violation(seq, side, t, after, true), 0.05 * before) << name << " frame " << t;
+      EXPECT_LT(error1, error0 - 5e-3) << name << " frame " << t << ": it must go back, towards the truth";
+    }
+  }
+  // Measured: the left hand in frames 4 and 5 (30 -> 18.5 and 14.9 mm); the box hides no other hand.
+  EXPECT_GE(drawn_over, 2) << "the shift must draw hands over the box in some frames for the test to mean anything";
 }
 
 }  // namespace

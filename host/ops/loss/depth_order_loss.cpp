@@ -57,7 +57,7 @@ DepthOrderResult depth_order_loss(const raster::Camera& cam, const DepthOrderInp
   const int cw = (cam.width + o.cell - 1) / o.cell, ch = (cam.height + o.cell - 1) / o.cell;
   struct Best {
     double z = std::numeric_limits<double>::infinity();
-    double gap = 0;  // z − Z_o + m at the candidate's pixel
+    double gap = 0;  // g at the candidate's pixel: z − Z_o + m (behind: Z_o − z + m)
     size_t index = 0;
   };
   std::vector<Best> best(static_cast<size_t>(cw) * ch);
@@ -72,7 +72,8 @@ DepthOrderResult depth_order_loss(const raster::Camera& cam, const DepthOrderInp
     const size_t p = static_cast<size_t>(py) * cam.width + px;
     if (!in.mask[p] || !std::isfinite(in.object_depth[p])) continue;
     Best& b = best[static_cast<size_t>(py / o.cell) * cw + px / o.cell];
-    if (x.z() < b.z) b = {x.z(), x.z() - in.object_depth[p] + o.margin, i};
+    const double ahead = x.z() - in.object_depth[p];  // > 0: the hand's point is behind the object's surface
+    if (x.z() < b.z) b = {x.z(), (o.behind ? -ahead : ahead) + o.margin, i};
   }
   std::vector<const Best*> cells;
   for (const Best& b : best)
@@ -80,8 +81,8 @@ DepthOrderResult depth_order_loss(const raster::Camera& cam, const DepthOrderInp
   r.cells = static_cast<int>(cells.size());
   if (r.cells == 0) return r;
   for (const Best* b : cells)
-    if (b->gap > 0) ++r.behind, r.max_behind = std::max(r.max_behind, b->gap);
-  // The ⌈keep·|C|⌉ cells most in front (stable: in cell order among equal gaps).
+    if (b->gap > 0) ++r.out_of_order, r.max_shortfall = std::max(r.max_shortfall, b->gap);
+  // The ⌈keep·|C|⌉ cells most in order (stable: in cell order among equal gaps).
   const size_t kept = std::max<size_t>(1, static_cast<size_t>(std::ceil(o.keep * r.cells - 1e-9)));
   std::stable_sort(cells.begin(), cells.end(), [](const Best* x, const Best* y) { return x->gap < y->gap; });
   cells.resize(kept);
@@ -90,8 +91,8 @@ DepthOrderResult depth_order_loss(const raster::Camera& cam, const DepthOrderInp
   for (const Best* b : cells) {
     if (!(b->gap > 0)) continue;
     r.value += scale * b->gap * b->gap;
-    // d/dx_world = Rᵀ (0, 0, dL/dz).
-    const Eigen::Vector3d g = R.transpose().col(2) * (2.0 * scale * b->gap);
+    // d/dx_world = Rᵀ (0, 0, dL/dz), dg/dz = ±1.
+    const Eigen::Vector3d g = R.transpose().col(2) * ((o.behind ? -2.0 : 2.0) * scale * b->gap);
     for (int c = 0; c < 3; ++c) r.points[b->index * 3 + c] += g[c];
   }
   return r;

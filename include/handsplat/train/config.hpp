@@ -185,6 +185,11 @@ struct JointStageConfig {
   // Share of those pixels, most in front first, the mean runs over: below 1 the hand is judged as a
   // whole, so fingertips that a wrong pose curls behind the object do not push it off the object.
   double depth_order_keep = 1.0;
+  // The reverse order: where the frame shows the object (its mask, no hand's) over pixels a hand mesh's
+  // surface covers, that surface must lie depth_order_margin behind the object's, with this λ and the
+  // same keep. A hand drawn in front of an object that hides it in the frame covers the object in the
+  // joint render; this says which way it must go. 0 = off.
+  double depth_order_behind_weight = 0.0;
   // How the render of every agent is compared with the frame inside the union of their masks, as
   // single.background and single.loss_normalization do for one agent (train/image_terms.hpp).
   std::string background = "black";

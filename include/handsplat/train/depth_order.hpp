@@ -26,8 +26,9 @@ std::vector<float> mesh_depth(const raster::Camera& camera, const io::Points3& v
 std::vector<float> posed_mesh_depth(const raster::Camera& camera, const io::TriMesh& mesh, std::span<const double> A);
 
 struct HandDepthOrder {
-  ops::DepthOrderResult loss;                          // over the hand's surface points; loss.points is their gradient
-  Eigen::Vector3d v_transl = Eigen::Vector3d::Zero();  // dL/dΓ: Γ shifts the whole surface
+  ops::DepthOrderResult loss;    // in front, over the hand's surface points; loss.points is their gradient
+  ops::DepthOrderResult behind;  // behind, where `occluded` is given (value 0 otherwise)
+  Eigen::Vector3d v_transl = Eigen::Vector3d::Zero();  // dL/dΓ of both: Γ shifts the whole surface
 };
 
 // The term for a hand posed as `vertices` [V, 3] (world frame, Γ included) with `faces`, against the
@@ -35,9 +36,12 @@ struct HandDepthOrder {
 // taken from the hand's Gaussian centres (at 512 per hand some 2-pixel cells held only centres of the
 // far side, behind the object, and pushed exact hands 6 mm off), hence the mesh. Pixels on the mask's
 // edge (3x3 erosion) are left out: there an anti-aliased mask and a pixel-centre z-buffer can disagree
-// about which surface is in front.
+// about which surface is in front. With `occluded` (CV_8UC1, 0/1: the object's mask less every hand's)
+// and behind_options.weight > 0, the hand's surface must also lie behind the object's where the frame
+// shows the object over it (behind_options.behind is set here), its edge likewise left out.
 HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces,
                                 const cv::Mat& mask, std::span<const float> object_depth,
-                                const ops::DepthOrderOptions& options);
+                                const ops::DepthOrderOptions& options, const cv::Mat& occluded = cv::Mat(),
+                                const ops::DepthOrderOptions& behind_options = {0.0});
 
 }  // namespace handsplat::train
