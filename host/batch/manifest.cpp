@@ -55,9 +55,9 @@ train::TrainConfig base_config(const nlohmann::json& j, const std::string& file,
                                std::string& described) {
   const bool has_profile = j.contains("profile"), has_config = j.contains("config");
   if (has_profile == has_config)
-    fail(file, has_profile
-                   ? "give either 'profile' or 'config', not both"
-                   : "no base configuration: give 'profile' (paper, released, fast) or 'config' (a file or an object)");
+    fail(file, has_profile ? "give either 'profile' or 'config', not both"
+                           : "no base configuration: give 'profile' (paper, released, fast, fast_grasp) or 'config' (a "
+                             "file or an object)");
   if (has_profile) {
     const std::string name = string_field(j, "profile", file);
     described = "profile " + name;

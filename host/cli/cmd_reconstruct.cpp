@@ -50,7 +50,8 @@ void register_reconstruct(CLI::App& app, GlobalOptions& global, Action& action) 
   auto* config =
       cmd->add_option("--config", o->config, "Configuration file (JSON, docs/training.md)")->check(CLI::ExistingFile);
   cmd->add_option("--profile", o->profile,
-                  "Built-in configuration: paper, released or fast (default: fast for the bundled sample, else paper)")
+                  "Built-in configuration: paper, released, fast or fast_grasp (default: fast for the bundled sample, "
+                  "else paper)")
       ->excludes(config);
   cmd->add_flag("--resume", o->resume, "Continue the run in --out from its last checkpoints");
   cmd->add_flag("--print-config", o->print_config, "Print the effective configuration as JSON and exit");

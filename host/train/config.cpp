@@ -376,6 +376,11 @@ TrainConfig fast_profile() {
   // 1's finger pose curls behind the bottle.
   c.joint.depth_order_weight = 100.0;
   c.joint.depth_order_keep = 0.75;
+  // And behind where the frame shows the object over a hand's surface, the two orders sharing one
+  // mean over their cells (docs/training.md, "Depth order behind"): CD_h after stage 2, bottle seed 7
+  // 12.33 -> 9.13 cm², noisy flat box 2.34 -> 2.31, bundled sample 3.61 -> 4.18, exact lit box and
+  // cylinder within 0.03.
+  c.joint.depth_order_behind_weight = 100.0;
   // With LPIPS weights installed: four windows of 64 pixels, a quarter of a 256² frame's pixels, where the
   // released code's 128 would cost what the whole frame does (docs/training.md, "LPIPS on windows").
   for (LpipsPatchConfig* p : {&c.single.lpips, &c.joint.lpips}) *p = {4, 64, 0.9};
@@ -384,15 +389,32 @@ TrainConfig fast_profile() {
   return c;
 }
 
+// `fast` for sequences in which the hands hold the object in most frames (docs/training.md, "Depth order
+// behind"): per frame and hand the surface term within 8 cm of the object and the wrist pull beyond,
+// depth order over 90 % of the cells, Γ's rate decaying to 1e-4. CD_h after stage 2 against `fast`:
+// bottle seed 7 3.56 (−81 %) against 9.13, noisy flat box 2.65 (−81 %) against 2.31, bundled sample
+// 17.41 (−64 %) against 4.18: its right hand, left 8 cm behind the box beside it, is held on the box's
+// back face, where only the wrist pull brings it forward.
+TrainConfig fast_grasp_profile() {
+  TrainConfig c = fast_profile();
+  c.profile = "fast_grasp";
+  c.joint.contact = "surface_or_wrist";
+  c.joint.contact_reach = 0.08;
+  c.joint.depth_order_keep = 0.9;
+  c.joint.lr_transl_final = 1e-4;
+  return c;
+}
+
 }  // namespace
 
-std::vector<std::string> profile_names() { return {"paper", "released", "fast"}; }
+std::vector<std::string> profile_names() { return {"paper", "released", "fast", "fast_grasp"}; }
 
 TrainConfig profile_config(const std::string& name) {
   if (name == "paper") return paper_profile();
   if (name == "released") return released_profile();
   if (name == "fast") return fast_profile();
-  throw std::invalid_argument(fmt::format("unknown profile '{}' (profiles: paper, released, fast)", name));
+  if (name == "fast_grasp") return fast_grasp_profile();
+  throw std::invalid_argument(fmt::format("unknown profile '{}' (profiles: paper, released, fast, fast_grasp)", name));
 }
 
 nlohmann::json to_json(const TrainConfig& config) {
@@ -409,7 +431,7 @@ TrainConfig config_from_json(const nlohmann::json& j, const std::string& source)
   if (j.contains("profile")) {
     if (!j["profile"].is_string())
       throw std::runtime_error(
-          fmt::format("{}: field 'profile' must be a string (profiles: paper, released, fast)", source));
+          fmt::format("{}: field 'profile' must be a string (profiles: paper, released, fast, fast_grasp)", source));
     base = j["profile"].get<std::string>();
   }
   TrainConfig c;

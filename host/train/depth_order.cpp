@@ -6,6 +6,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <utility>
 
 #include "handsplat/models/synth/mesh_raster.hpp"
 
@@ -82,13 +83,24 @@ HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3&
   ops::DepthOrderOptions front = options;
   front.behind = false;
   r.loss = order_inside(camera, surface, mask, object_depth, front);
-  for (size_t k = 0; k < r.loss.points.size(); ++k) r.v_transl[static_cast<int>(k % 3)] += r.loss.points[k];
   if (behind) {
     ops::DepthOrderOptions back = behind_options;
     back.behind = true;
     r.behind = order_inside(camera, surface, occluded, object_depth, back);
+    // One vote per kept cell of either order: each mean is re-weighted by its share of the kept cells,
+    // so a few cells where the frame shows the object over a hand that is mostly in front (a
+    // misplaced finger, a fingertip that curls round the object's far side) do not weigh as much as the
+    // whole hand's front.
+    // A front order of weight 0 is off and has no vote.
+    const double front_kept = options.weight > 0 ? r.loss.kept : 0.0, kept = front_kept + r.behind.kept;
+    for (auto [part, own] : {std::pair{&r.loss, front_kept}, {&r.behind, static_cast<double>(r.behind.kept)}}) {
+      const double share = kept > 0 ? own / kept : 0.0;
+      part->value *= share;
+      for (double& g : part->points) g *= share;
+    }
     for (size_t k = 0; k < r.behind.points.size(); ++k) r.v_transl[static_cast<int>(k % 3)] += r.behind.points[k];
   }
+  for (size_t k = 0; k < r.loss.points.size(); ++k) r.v_transl[static_cast<int>(k % 3)] += r.loss.points[k];
   return r;
 }
 

@@ -135,6 +135,23 @@ TEST(TrainConfig, RoundTripsEveryProfile) {
   }
 }
 
+TEST(TrainConfig, FastGraspIsFastWithTheGraspJointStage) {
+  auto grasp = profile_config("fast_grasp");
+  EXPECT_EQ(grasp.joint.contact, "surface_or_wrist");
+  EXPECT_DOUBLE_EQ(grasp.joint.contact_reach, 0.08);
+  EXPECT_DOUBLE_EQ(grasp.joint.depth_order_keep, 0.9);
+  EXPECT_DOUBLE_EQ(grasp.joint.lr_transl_final, 1e-4);
+  EXPECT_DOUBLE_EQ(grasp.joint.depth_order_behind_weight, 100.0);
+  // Everything else is fast's: put those four back and the two are the same.
+  const auto fast = profile_config("fast");
+  grasp.profile = fast.profile;
+  grasp.joint.contact = fast.joint.contact;
+  grasp.joint.contact_reach = fast.joint.contact_reach;
+  grasp.joint.depth_order_keep = fast.joint.depth_order_keep;
+  grasp.joint.lr_transl_final = fast.joint.lr_transl_final;
+  EXPECT_EQ(train::to_json(grasp), train::to_json(fast));
+}
+
 TEST(TrainConfig, FileOverridesItsBaseProfile) {
   const auto c =
       config_from_json({{"profile", "fast"}, {"single", {{"iterations", 7}, {"weights", {{"ssim", 0.5}}}}}}, "f");
@@ -172,6 +189,9 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
       std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface_or_wrist"}}}}, "f").joint.contact, "surface_or_wrist");
+  EXPECT_NE(config_error({{"joint", {{"depth_order_behind_weight", -1}}}})
+                .find("'joint.depth_order_behind_weight' is -1, expected >= 0"),
+            std::string::npos);
   EXPECT_NE(config_error({{"profile", "slow"}}).find("unknown profile 'slow'"), std::string::npos);
   EXPECT_NE(config_error({{"single", {{"weights", {{"ssim", -1.0}}}}}}).find("'single.weights.ssim'"),
             std::string::npos);

@@ -188,5 +188,51 @@ TEST(JointDepthOrder, HandsDrawnOverTheObjectGoBackBehind) {
   EXPECT_GE(drawn_over, 2) << "the shift must draw hands over the box in some frames for the test to mean anything";
 }
 
+// Both orders on at once: one mean over the kept cells of both, each cell weighted by its order's λ,
+// so the combined value and dL/dΓ are each order's own (its mean over its cells) times its share of
+// the cells; a front order of weight 0 has no vote.
+TEST(JointDepthOrder, BothOrdersShareOneMeanOverTheirCells) {
+  TempDir dir("joint_depth_order_votes");
+  write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
+  const io::Sequence seq = io::load_sequence(dir.path() / "exact");
+  const auto camera = seq.intrinsics.camera();
+  const auto& obj = *seq.initial.object;
+  int checked = 0;
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    std::vector<double> A(12);
+    const Eigen::Matrix3d R = models::rodrigues_d(obj.rotation[t]);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) A[4 * r + c] = obj.scale * R(r, c);
+      A[4 * r + 3] = obj.translation[t][r];
+    }
+    const auto depth = train::posed_mesh_depth(camera, obj.mesh, A);
+    const auto& masks = seq.frames[t].masks;
+    cv::Mat occluded = masks[static_cast<size_t>(io::Agent::kObject)].clone();
+    for (const auto h : {io::Agent::kRight, io::Agent::kLeft}) occluded.setTo(0, masks[static_cast<size_t>(h)]);
+    // The left hand 3 cm nearer: in front where its mask is, and drawn over the box where it hides.
+    auto track = track_of(*seq.initial.left);
+    track[t * kP + models::kGammaOffset + 2] -= 0.03;
+    const auto p =
+        models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(track.data() + t * kP));
+    const auto& hand = procedural_hand(io::Agent::kLeft);
+    const auto v = hand.forward(p).vertices;
+    const auto& mask = masks[static_cast<size_t>(io::Agent::kLeft)];
+    const ops::DepthOrderOptions front{100.0, 0.04, 1}, back{300.0, 0.0, 1};
+    const auto f = train::hand_depth_order(camera, v, hand.data().faces, mask, depth, front);
+    const auto b = train::hand_depth_order(camera, v, hand.data().faces, mask, depth, {0.0, 0.04, 1}, occluded, back);
+    const auto both = train::hand_depth_order(camera, v, hand.data().faces, mask, depth, front, occluded, back);
+    if (f.loss.kept == 0 || b.behind.kept == 0 || b.behind.value == 0) continue;
+    ++checked;
+    const double kf = f.loss.kept, kb = b.behind.kept;
+    EXPECT_EQ(b.loss.value, 0.0) << "frame " << t << ": a front order of weight 0 adds nothing";
+    EXPECT_NEAR(both.loss.value + both.behind.value, (kf * f.loss.value + kb * b.behind.value) / (kf + kb),
+                1e-12 * (f.loss.value + b.behind.value))
+        << "frame " << t;
+    const Eigen::Vector3d want = (kf * f.v_transl + kb * b.v_transl) / (kf + kb);
+    EXPECT_LT((both.v_transl - want).norm(), 1e-9 * want.norm() + 1e-15) << "frame " << t;
+  }
+  EXPECT_GE(checked, 1) << "some frame must have cells of both orders for the test to mean anything";
+}
+
 }  // namespace
 }  // namespace handsplat::test

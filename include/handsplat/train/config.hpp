@@ -230,7 +230,8 @@ struct TrainConfig {
   OutputConfig output;
 };
 
-// The built-in profiles: "paper", "released", "fast". Throws std::invalid_argument listing them for another name.
+// The built-in profiles: "paper", "released", "fast", "fast_grasp". Throws std::invalid_argument listing them for
+// another name.
 TrainConfig profile_config(const std::string& name);
 std::vector<std::string> profile_names();
 

@@ -38,7 +38,9 @@ struct HandDepthOrder {
 // edge (3x3 erosion) are left out: there an anti-aliased mask and a pixel-centre z-buffer can disagree
 // about which surface is in front. With `occluded` (CV_8UC1, 0/1: the object's mask less every hand's)
 // and behind_options.weight > 0, the hand's surface must also lie behind the object's where the frame
-// shows the object over it (behind_options.behind is set here), its edge likewise left out.
+// shows the object over it (behind_options.behind is set here), its edge likewise left out. The two
+// orders then share one mean: each is re-weighted by its share of the kept cells of both, so every
+// kept cell has one vote, λ_front or λ_behind (both values and gradients in the result carry it).
 HandDepthOrder hand_depth_order(const raster::Camera& camera, const io::Points3& vertices, const io::Faces3& faces,
                                 const cv::Mat& mask, std::span<const float> object_depth,
                                 const ops::DepthOrderOptions& options, const cv::Mat& occluded = cv::Mat(),
