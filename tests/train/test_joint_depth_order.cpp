@@ -6,7 +6,8 @@
 // and iterations the image terms move even exact hands by centimetres), so what moves Γ is the term.
 // It must bring every such hand forward until its surface is in front of the box again, leave the
 // hands it has no say on (the 3 cm put no surface of theirs behind the box) where they are, and leave
-// exact hands exactly where they are.
+// exact hands exactly where they are. The reverse order likewise, with the hands 3 cm nearer; and the
+// two orders' shared mean against each order's own, one frame at a time.
 #include <gtest/gtest.h>
 
 #include "handsplat/io/sequence.hpp"
@@ -62,14 +63,20 @@ double order_violation(const io::Sequence& seq, io::Agent side, int t, const std
 
 std::vector<double> track_of(const io::HandTrack& h) { return train::hand_track_values(h).values; }
 
-TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
-  TempDir dir("joint_depth_order");
+// Shifts both initial hands of an exact box sequence by `shift` along the optical axis and runs the
+// joint stage with one order alone (no contact, no image terms: with this test's few Gaussians and
+// iterations the image terms move even exact hands by centimetres), on the shifted sequence and on the
+// exact one. Every frame in which the shift breaks the order must be corrected (violation under 5 %
+// of the start, Γ at least 5 mm nearer the truth); every other frame, and every exact hand, must not
+// move at all. Returns how many hand-frames were corrected.
+int expect_order_restored(const std::string& name, double shift, bool behind) {
+  TempDir dir(name);
   write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
   io::Sequence seq = io::load_sequence(dir.path() / "exact");
   const io::Sequence exact = seq;
   for (auto* h : {&*seq.initial.right, &*seq.initial.left})
-    for (auto& g : h->transl) g.z() += kShift;
-  io::write_sequence(dir.path() / "behind", seq);
+    for (auto& g : h->transl) g.z() += shift;
+  io::write_sequence(dir.path() / "shifted", seq);
 
   auto c = tiny_train_config(512);
   c.single.iterations = 30;
@@ -79,7 +86,8 @@ TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
   c.joint.contact_weight = 0.0;
   c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background =
       c.joint.weights.silhouette = 0.0;
-  c.joint.depth_order_weight = 100.0;
+  (behind ? c.joint.depth_order_behind_weight : c.joint.depth_order_weight) = 100.0;
+  if (behind) c.joint.depth_order_weight = 0.0;
   c.joint.depth_order_keep = 1.0;  // every pixel: this sequence's poses are exact
   auto joint = [&](const std::string& sequence) {
     train::ReconstructOptions o;
@@ -93,99 +101,51 @@ TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
     train::reconstruct(o);
     return io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin");
   };
-  const auto moved = joint("behind"), kept = joint("exact");
-  int hidden = 0;
+  const auto moved = joint("shifted"), kept = joint("exact");
+  int corrected = 0;
   for (const auto side : {io::Agent::kRight, io::Agent::kLeft}) {
-    const std::string name = side == io::Agent::kRight ? "right" : "left";
+    const std::string hand = side == io::Agent::kRight ? "right" : "left";
     const auto& truth = side == io::Agent::kRight ? *exact.initial.right : *exact.initial.left;
     const auto exact_track = track_of(truth),
                shifted = track_of(side == io::Agent::kRight ? *seq.initial.right : *seq.initial.left);
-    const auto after = moved.doubles(name + "/track"), after_exact = kept.doubles(name + "/track");
+    const auto after = moved.doubles(hand + "/track"), after_exact = kept.doubles(hand + "/track");
     for (int t = 0; t < seq.num_frames(); ++t) {
-      // Exact hands: their visible surface is in front wherever the mask shows it, so nothing moves.
-      EXPECT_EQ(transl_of(after_exact, t), transl_of(exact_track, t)) << name << " frame " << t;
-      const double before = order_violation(seq, side, t, shifted);
+      // Exact hands: the order holds wherever the masks say, so nothing moves.
+      EXPECT_EQ(transl_of(after_exact, t), transl_of(exact_track, t)) << hand << " frame " << t;
+      const double before = order_violation(seq, side, t, shifted, behind);
       const double error0 = (transl_of(shifted, t) - truth.transl[t]).norm();
       const double error1 = (transl_of(after, t) - truth.transl[t]).norm();
-      std::printf("%s frame %d: violation %.3g -> %.3g m², |Γ − Γ_true| %.1f -> %.1f mm\n", name.c_str(), t, before,
-                  order_violation(seq, side, t, after), error0 * 1e3, error1 * 1e3);
+      std::printf("%s frame %d: %s violation %.3g -> %.3g m², |Γ − Γ_true| %.1f -> %.1f mm\n", hand.c_str(), t,
+                  behind ? "behind" : "in front", before, order_violation(seq, side, t, after, behind), error0 * 1e3,
+                  error1 * 1e3);
       if (before == 0) {
-        EXPECT_EQ(transl_of(after, t), transl_of(shifted, t)) << name << " frame " << t << ": nothing to correct";
+        EXPECT_EQ(transl_of(after, t), transl_of(shifted, t)) << hand << " frame " << t << ": nothing to correct";
         continue;
       }
-      ++hidden;
+      ++corrected;
       // About 20 steps per frame (60 iterations of 2 of 6 frames) at 1e-3: measured 0 to 1.5 % of the
       // start left (a residual gap under 1 mm), against an untouched 100 %.
-      EXPECT_LT(order_violation(seq, side, t, after), 0.05 * before) << name << " frame " << t;
-      // Measured 11 to 16 mm nearer: it stops where the surface is just in front of the box, short of
-      // the truth (the rest is the image terms' work).
-      EXPECT_LT(error1, error0 - 5e-3) << name << " frame " << t << ": it must come forward, towards the truth";
+      EXPECT_LT(order_violation(seq, side, t, after, behind), 0.05 * before) << hand << " frame " << t;
+      // Measured 11 to 16 mm: it stops where the order just holds, short of the truth (the rest is the
+      // image terms' work).
+      EXPECT_LT(error1, error0 - 5e-3) << hand << " frame " << t << ": it must move towards the truth";
     }
   }
-  EXPECT_GE(hidden, 4) << "the shift must hide hands behind the box in several frames for the test to mean anything";
+  return corrected;
 }
 
-// The reverse order: the same hands moved 3 cm nearer the camera. Where the box hides part of a hand
-// in the frame, that part now lies in front of the box; the behind term alone must send it back behind,
-// towards the truth, and leave the hands it has no say on, and exact hands, where they are.
-TEST(JointDepthOrder, HandsDrawnOverTheObjectGoBackBehind) {
-  TempDir dir("joint_depth_order_behind");
-  write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
-  io::Sequence seq = io::load_sequence(dir.path() / "exact");
-  const io::Sequence exact = seq;
-  for (auto* h : {&*seq.initial.right, &*seq.initial.left})
-    for (auto& g : h->transl) g.z() -= kShift;
-  io::write_sequence(dir.path() / "front", seq);
+TEST(JointDepthOrder, HiddenHandsComeBackInFront) {
+  // 3 cm further: where that puts a hand's visible surface behind the box, the box hides it.
+  EXPECT_GE(expect_order_restored("joint_depth_order", kShift, false), 4)
+      << "the shift must hide hands behind the box in several frames for the test to mean anything";
+}
 
-  auto c = tiny_train_config(512);
-  c.single.iterations = 30;
-  c.single.learn_frame_params = false;
-  c.joint.iterations = 60;
-  c.joint.batch_frames = 2;
-  c.joint.contact_weight = 0.0;
-  c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background =
-      c.joint.weights.silhouette = 0.0;
-  c.joint.depth_order_weight = 0.0;
-  c.joint.depth_order_behind_weight = 100.0;
-  c.joint.depth_order_keep = 1.0;
-  auto joint = [&](const std::string& sequence) {
-    train::ReconstructOptions o;
-    o.sequence_dir = dir.path() / sequence;
-    o.models_dir = source_dir() / "data" / "models";
-    o.out_dir = dir.path() / (sequence + "_out");
-    o.config = c;
-    o.quiet = true;
-    o.write_outputs = false;
-    o.evaluate = false;
-    train::reconstruct(o);
-    return io::read_tensor_archive(o.out_dir / "checkpoints" / "joint.bin");
-  };
-  const auto moved = joint("front"), kept = joint("exact");
-  int drawn_over = 0;
-  for (const auto side : {io::Agent::kRight, io::Agent::kLeft}) {
-    const std::string name = side == io::Agent::kRight ? "right" : "left";
-    const auto& truth = side == io::Agent::kRight ? *exact.initial.right : *exact.initial.left;
-    const auto exact_track = track_of(truth),
-               shifted = track_of(side == io::Agent::kRight ? *seq.initial.right : *seq.initial.left);
-    const auto after = moved.doubles(name + "/track"), after_exact = kept.doubles(name + "/track");
-    for (int t = 0; t < seq.num_frames(); ++t) {
-      EXPECT_EQ(transl_of(after_exact, t), transl_of(exact_track, t)) << name << " frame " << t;
-      const double before = order_violation(seq, side, t, shifted, true);
-      const double error0 = (transl_of(shifted, t) - truth.transl[t]).norm();
-      const double error1 = (transl_of(after, t) - truth.transl[t]).norm();
-      std::printf("%s frame %d: behind violation %.3g -> %.3g m², |Γ − Γ_true| %.1f -> %.1f mm\n", name.c_str(), t,
-                  before, order_violation(seq, side, t, after, true), error0 * 1e3, error1 * 1e3);
-      if (before == 0) {
-        EXPECT_EQ(transl_of(after, t), transl_of(shifted, t)) << name << " frame " << t << ": nothing to correct";
-        continue;
-      }
-      ++drawn_over;
-      EXPECT_LT(order_violation(seq, side, t, after, true), 0.05 * before) << name << " frame " << t;
-      EXPECT_LT(error1, error0 - 5e-3) << name << " frame " << t << ": it must go back, towards the truth";
-    }
-  }
+// The reverse order: the hands 3 cm nearer the camera. Where the box hides part of a hand in the frame,
+// that part now lies in front of the box; the behind term alone must send it back behind.
+TEST(JointDepthOrder, HandsDrawnOverTheObjectGoBackBehind) {
   // Measured: the left hand in frames 4 and 5 (30 -> 18.5 and 14.9 mm); the box hides no other hand.
-  EXPECT_GE(drawn_over, 2) << "the shift must draw hands over the box in some frames for the test to mean anything";
+  EXPECT_GE(expect_order_restored("joint_depth_order_behind", -kShift, true), 2)
+      << "the shift must draw hands over the box in some frames for the test to mean anything";
 }
 
 // Both orders on at once: one mean over the kept cells of both, each cell weighted by its order's λ,
