@@ -191,17 +191,21 @@ TEST(LossDepthOrder, OnlyTheNearestCandidateOfACellCounts) {
   for (double g : r.points) EXPECT_EQ(g, 0.0);
 }
 
-TEST(LossDepthOrder, HandInFrontIsExactlyZeroAndTheMarginCounts) {
-  Scene s = grid_scene(true);
+// Every point moved along its ray (the same pixels) to camera-space depth z.
+void place_at_depth(Scene& s, double z) {
   for (size_t i = 0; i * 3 < s.points.size(); ++i) {
-    // Pull every point to z = 0.49 along its ray (the same pixels), 1 cm in front of the object.
     Eigen::Vector3d x =
         s.camera.rotation() * Eigen::Vector3d(s.points[i * 3], s.points[i * 3 + 1], s.points[i * 3 + 2]) +
         s.camera.translation();
-    x *= 0.49 / x.z();
+    x *= z / x.z();
     const Eigen::Vector3d w = s.camera.rotation().transpose() * (x - s.camera.translation());
     for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(w[k]);
   }
+}
+
+TEST(LossDepthOrder, HandInFrontIsExactlyZeroAndTheMarginCounts) {
+  Scene s = grid_scene(true);
+  place_at_depth(s, 0.49);  // 1 cm in front of the object
   auto r = depth_order_loss(s.camera, s.input(), {5.0, 0.0, 2});
   EXPECT_GT(r.cells, 100);
   EXPECT_EQ(r.out_of_order, 0);
@@ -222,14 +226,7 @@ TEST(LossDepthOrder, HandInFrontIsExactlyZeroAndTheMarginCounts) {
     v += Eigen::Vector3d(r.points[i * 3], r.points[i * 3 + 1], r.points[i * 3 + 2]);
   EXPECT_LT((s.camera.rotation() * v).z(), 0.0) << "descent moves the hand deeper";
   // 2 cm deeper than the object: behind, exactly zero.
-  for (size_t i = 0; i * 3 < s.points.size(); ++i) {
-    Eigen::Vector3d x =
-        s.camera.rotation() * Eigen::Vector3d(s.points[i * 3], s.points[i * 3 + 1], s.points[i * 3 + 2]) +
-        s.camera.translation();
-    x *= 0.52 / x.z();
-    const Eigen::Vector3d w = s.camera.rotation().transpose() * (x - s.camera.translation());
-    for (int k = 0; k < 3; ++k) s.points[i * 3 + k] = static_cast<float>(w[k]);
-  }
+  place_at_depth(s, 0.52);
   r = depth_order_loss(s.camera, s.input(), {5.0, 0.01, 2, 1.0, true});
   EXPECT_EQ(r.out_of_order, 0);
   EXPECT_EQ(r.value, 0.0);
