@@ -1,6 +1,7 @@
 // Loss benchmarks: forward+backward device time (profiling events) per term — masked SSIM, the mask
-// loss at 256², 512², 1024² RGB; L_LBS, L_color, L_scale per 10⁵ Gaussians; Adam per 10⁶ parameters.
-// Items are pixels (or Gaussians, parameters). HANDSPLAT_BENCH_SMOKE=1 keeps sizes tiny.
+// loss at 256², 512², 1024² RGB; L_LBS, L_color, L_scale per 10⁵ Gaussians; Adam per 10⁶ parameters;
+// the joint stage's contact along the ray (host, wall time) for one hand. Items are pixels (or
+// Gaussians, parameters, points). HANDSPLAT_BENCH_SMOKE=1 keeps sizes tiny.
 // Partners: host/ops/loss/, host/ops/optim/, docs/losses.md.
 #include <random>
 
@@ -9,6 +10,7 @@
 #include "handsplat/ops/loss/gaussian_reg.hpp"
 #include "handsplat/ops/loss/lbs_loss.hpp"
 #include "handsplat/ops/loss/mask_loss.hpp"
+#include "handsplat/ops/loss/ray_contact_loss.hpp"
 #include "handsplat/ops/loss/ssim.hpp"
 #include "handsplat/ops/optim/adam.hpp"
 #include "handsplat/ref/random_inputs.hpp"
@@ -129,6 +131,30 @@ void BM_Adam(benchmark::State& state) {
   label_device(state);
 }
 BENCHMARK(BM_Adam)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+// One hand-frame of the joint stage's contact along the camera's axis: a hand mesh's 778 vertices 4 cm in front
+// of a bottle-sized box (7 x 20 x 7 cm, its signed distance on the joint stage's 64-cell grid), the
+// search at the joint stage's 4 mm over ±15 cm, its root then bisected. Host time per call.
+void BM_RayContactOneHand(benchmark::State& state) {
+  ops::SdfVertices v(8, 3);
+  for (int k = 0; k < 8; ++k) v.row(k) << (k & 1 ? 0.035 : -0.035), (k & 2 ? 0.1 : -0.1), (k & 4 ? 0.035 : -0.035);
+  ops::SdfFaces f(12, 3);
+  f << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
+  const ops::SdfGrid grid(v, f, {64, 2});
+  ops::PenetrationInput in;
+  in.translation = Eigen::Vector3d(0, 0, 0.5);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1, 1);
+  const int n = smoke() ? 16 : 778;
+  for (int i = 0; i < n; ++i)
+    for (float c : {0.04f * u(rng), 0.05f * u(rng), 0.425f + 0.02f * u(rng)}) in.points.push_back(c);
+  const ops::RayContactOptions o{50.0, 0.08, 0.15, 0.004};
+  double shift = 0;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(shift += ops::ray_contact_loss(grid, in, Eigen::Vector3d::UnitZ(), o).shift);
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * n);
+}
+BENCHMARK(BM_RayContactOneHand)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace handsplat::bench

@@ -100,11 +100,17 @@ void visit_fields(V& v, TrainConfig& c) {
   v("joint.batch_frames", c.joint.batch_frames);
   v("joint.lr_transl", c.joint.lr_transl);
   v("joint.lr_transl_final", c.joint.lr_transl_final);
+  v("joint.lr_transl_shared", c.joint.lr_transl_shared);
   v("joint.learn_global_orient", c.joint.learn_global_orient);
   v("joint.lr_global_orient", c.joint.lr_global_orient);
   v("joint.contact", c.joint.contact);
   v("joint.contact_weight", c.joint.contact_weight);
   v("joint.contact_reach", c.joint.contact_reach);
+  v("joint.ray_contact_weight", c.joint.ray_contact_weight);
+  v("joint.ray_contact_reach", c.joint.ray_contact_reach);
+  v("joint.ray_contact_span", c.joint.ray_contact_span);
+  v("joint.ray_contact_hold", c.joint.ray_contact_hold);
+  v("joint.ray_contact_exclusive", c.joint.ray_contact_exclusive);
   v("joint.penetration_weight", c.joint.penetration_weight);
   v("joint.penetration_grid", c.joint.penetration_grid);
   v("joint.depth_order_weight", c.joint.depth_order_weight);
@@ -575,11 +581,18 @@ void validate(const TrainConfig& c, const std::string& source) {
     if (band < 0 || band > 64) bad.push_back(fmt::format("'{}' is {}, expected 0..64 pixels", name, band));
   non_negative("single.occlusion_tolerance", c.single.occlusion_tolerance);
   non_negative("joint.lr_transl_final", c.joint.lr_transl_final);
+  non_negative("joint.lr_transl_shared", c.joint.lr_transl_shared);
   if (c.single.frame_optimizer != "dense" && c.single.frame_optimizer != "lazy")
     bad.push_back(
         fmt::format("'single.frame_optimizer' is \"{}\", expected \"dense\" or \"lazy\"", c.single.frame_optimizer));
 
   positive("joint.contact_reach", c.joint.contact_reach);
+  non_negative("joint.ray_contact_weight", c.joint.ray_contact_weight);
+  positive("joint.ray_contact_reach", c.joint.ray_contact_reach);
+  positive("joint.ray_contact_span", c.joint.ray_contact_span);
+  non_negative("joint.ray_contact_hold", c.joint.ray_contact_hold);
+  if (c.joint.ray_contact_span > 1.0)
+    bad.push_back(fmt::format("'joint.ray_contact_span' is {}, expected at most 1 m", c.joint.ray_contact_span));
   if (c.joint.contact != "translation" && c.joint.contact != "wrist_to_box_centre" && c.joint.contact != "surface" &&
       c.joint.contact != "surface_or_wrist")
     bad.push_back(

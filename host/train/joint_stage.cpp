@@ -3,7 +3,9 @@
 // hand's Gaussians: no decoder backward is needed unless Φ moves too. The penetration term (hands'
 // centres inside the object's initial mesh, ops/loss/penetration_loss.hpp) adds its dL/dμ to the same
 // sums, and so does the depth-order term (a hand's visible surface in front of the object where the
-// masks show it over the object, ops/loss/depth_order_loss.hpp). Partners: joint_stage.hpp.
+// masks show it over the object, ops/loss/depth_order_loss.hpp). The contact in depth
+// (ops/loss/ray_contact_loss.hpp) is applied as its proximal step after Adam's, exactly along each
+// hand's viewing ray. Partners: joint_stage.hpp.
 #include "handsplat/train/joint_stage.hpp"
 
 #include <fmt/format.h>
@@ -16,6 +18,7 @@
 #include "handsplat/io/tensor_archive.hpp"
 #include "handsplat/ops/loss/contact_loss.hpp"
 #include "handsplat/ops/loss/penetration_loss.hpp"
+#include "handsplat/ops/loss/ray_contact_loss.hpp"
 #include "handsplat/ops/loss/sdf_grid.hpp"
 #include "handsplat/ops/loss/surface_contact_loss.hpp"
 #include "handsplat/ops/optim/adam.hpp"
@@ -39,6 +42,7 @@ struct FrameVectors {
   int column = 0;  // kGamma or kPhi
   std::string name;
   HostAdamState adam;
+  HostAdamState shared_adam;  // the sequence-wide offset's (joint.lr_transl_shared)
   std::vector<double> grad;
 
   std::vector<double> values() const {
@@ -74,9 +78,9 @@ class JointJob {
     for (size_t i = 0; i < agents.size(); ++i) {
       if (agents[i]->is_hand()) {
         hands_.push_back(i);
-        vectors_.push_back({agents[i], kGamma, agents[i]->name() + "/transl", {}, {}});
+        vectors_.push_back({agents[i], kGamma, agents[i]->name() + "/transl", {}, {}, {}});
         if (cfg_.joint.learn_global_orient)
-          vectors_.push_back({agents[i], kPhi, agents[i]->name() + "/global_orient", {}, {}});
+          vectors_.push_back({agents[i], kPhi, agents[i]->name() + "/global_orient", {}, {}, {}});
       } else {
         object_ = static_cast<int>(i);
       }
@@ -85,9 +89,12 @@ class JointJob {
     for (auto& v : vectors_) {
       v.adam.m.assign(T3, 0.0);
       v.adam.v.assign(T3, 0.0);
+      v.shared_adam.m.assign(3, 0.0);
+      v.shared_adam.v.assign(3, 0.0);
     }
     if (object_ >= 0) object_canonical_ = agents[object_]->canonical_gaussians(q).means;
-    if (object_ >= 0 && (cfg_.joint.penetration_weight > 0 || surface_contact()) && !hands_.empty()) build_sdf();
+    if (object_ >= 0 && (cfg_.joint.penetration_weight > 0 || surface_contact() || ray_contact()) && !hands_.empty())
+      build_sdf();
     const auto& obj = shared.sequence->initial.object;
     depth_order_ = object_ >= 0 && !hands_.empty() &&
                    (cfg_.joint.depth_order_weight > 0 || cfg_.joint.depth_order_behind_weight > 0) && obj &&
@@ -118,8 +125,9 @@ class JointJob {
     const auto& seq = *shared_.sequence;
     const int H = seq.intrinsics.height, W = seq.intrinsics.width, T = seq.num_frames();
     for (auto& v : vectors_) v.grad.assign(static_cast<size_t>(T) * 3, 0.0);
+    ray_moves_.clear();
     ImageTermValues image_sum;
-    double penetration = 0, surface = 0, depth_order = 0;
+    double penetration = 0, surface = 0, ray = 0, depth_order = 0;
     const int B = cfg_.joint.batch_frames < 0 ? T : cfg_.joint.batch_frames;
     std::vector<int> batch;
     // [slot][agent]: the hand's nearest centre is at least contact_reach off the object's surface in
@@ -148,7 +156,7 @@ class JointJob {
       }
       // dL_penetration/dμ of each hand's rows (empty when the term is off).
       std::vector<std::vector<double>> v_pen(agents_.size());
-      if (sdf_) penetration += sdf_terms_frame(t, posed_means, v_pen, surface, beyond_reach);
+      if (sdf_) penetration += sdf_terms_frame(t, posed_means, v_pen, surface, ray, beyond_reach);
       // dL_depth_order/dΓ of each hand (zero when the term is off).
       std::vector<Eigen::Vector3d> v_order(agents_.size(), Eigen::Vector3d::Zero());
       if (depth_order_) depth_order += depth_order_frame(t, v_order);
@@ -203,6 +211,7 @@ class JointJob {
       report.add("penetration", penetration / B, cfg_.joint.penetration_weight);
     // Weighted (λ included), mean over the batch's frames.
     if (depth_order_) report.add("depth_order", depth_order / B, 1.0);
+    if (sdf_ && ray_contact()) report.add("ray_contact", ray / B, 1.0);
     report.check_finite();
     for (auto& v : vectors_)
       for (size_t i = 0; i < v.grad.size(); ++i)
@@ -211,12 +220,29 @@ class JointJob {
               fmt::format("joint: gradient of {} (frame {}) is not finite at iteration {}", v.name, i / 3, it));
     for (auto& v : vectors_) {
       std::vector<double> values = v.values();
-      dense_adam_step(values, v.grad, v.adam,
-                      v.column != kGamma               ? cfg_.joint.lr_global_orient
-                      : cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it)
-                                                       : cfg_.joint.lr_transl);
+      const double lr = v.column != kGamma               ? cfg_.joint.lr_global_orient
+                        : cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it)
+                                                         : cfg_.joint.lr_transl;
+      dense_adam_step(values, v.grad, v.adam, lr);
+      if (v.column == kGamma && cfg_.joint.lr_transl_shared > 0) {
+        // One offset of every frame's Γ, stepped on the sum of the batch's gradients: a regressor's error
+        // is mostly a bias, and the frames that show where the hand belongs then move the frames that
+        // show little (on the rate's schedule, scaled).
+        std::vector<double> offset(3, 0.0), g(3, 0.0);
+        for (size_t i = 0; i < v.grad.size(); ++i) g[i % 3] += v.grad[i];
+        dense_adam_step(offset, g, v.shared_adam, cfg_.joint.lr_transl_shared * lr / cfg_.joint.lr_transl);
+        for (size_t i = 0; i < values.size(); ++i) values[i] += offset[i % 3];
+      }
       v.set(values);
     }
+    // The contact in depth as its proximal step, after Adam's step on the other terms: the minimiser of
+    // λ‖Γ − Γ*‖² + ‖Γ − Γ_now‖² / (2τ), a fraction 2λτ / (1 + 2λτ) of the way to the target, exactly
+    // along its ray. As a gradient through Adam, which scales each coordinate on its own, a pull along
+    // a ray moved hands as far sideways as in depth.
+    const double tau = cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it) : cfg_.joint.lr_transl;
+    const double fraction = 2 * cfg_.joint.ray_contact_weight * tau / (1 + 2 * cfg_.joint.ray_contact_weight * tau);
+    for (const auto& [t, h, shift] : ray_moves_)
+      for (int c = 0; c < 3; ++c) agents_[h]->track.row(t)[kGamma + c] += fraction * shift[c];
     return report;
   }
 
@@ -267,6 +293,12 @@ class JointJob {
   }
 
   bool surface_contact() const { return cfg_.joint.contact == "surface" || cfg_.joint.contact == "surface_or_wrist"; }
+  bool ray_contact() const { return cfg_.joint.ray_contact_weight > 0; }
+  // The contact in depth chooses the hand-frames the wrist pull reaches ("surface_or_wrist" keeps its own
+  // choice).
+  bool ray_exclusive() const {
+    return ray_contact() && cfg_.joint.ray_contact_exclusive && cfg_.joint.contact != "surface_or_wrist";
+  }
   // The eq. 8 / wrist-to-box-centre term runs ("surface_or_wrist": only for hands beyond the reach).
   bool wrist_contact() const { return cfg_.joint.contact != "surface"; }
 
@@ -322,10 +354,11 @@ class JointJob {
 
   // The terms on the object's signed distance in frame t: returns the λ-free Σ relu(−d)² of every hand's
   // posed centres; adds the weighted surface contact (joint.contact "surface", "surface_or_wrist") to
-  // `surface`; v_pen[i] receives the d/dμ of both, weights included, for hand i's rows. Appends to
-  // `beyond_reach` whether each agent is a hand whose nearest centre is at least the reach off.
+  // `surface`; v_pen[i] receives the d/dμ of both, weights included, for hand i's rows. Adds the
+  // weighted contact in depth (joint.ray_contact_weight) to `ray` and its target to ray_moves_.
+  // Appends to `beyond_reach` whether each agent is a hand whose nearest centre is at least the reach off.
   double sdf_terms_frame(int t, const float* means, std::vector<std::vector<double>>& v_pen, double& surface,
-                         std::vector<std::vector<bool>>& beyond_reach) const {
+                         double& ray, std::vector<std::vector<bool>>& beyond_reach) {
     const AgentModel& obj = *agents_[object_];
     const auto A = obj.transforms(t);  // [s R | Γ_o], row-major 3x4
     ops::PenetrationInput in;
@@ -351,6 +384,28 @@ class JointJob {
         far[h] = !(r.nearest < cfg_.joint.contact_reach);
         for (size_t k = 0; k < r.points.size(); ++k) v_pen[h][k] += r.points[k];
       }
+      if (ray_contact()) {
+        // The hand model's posed mesh, not the Gaussians: stage 1's free centres let some of a misplaced
+        // hand's splats wander over the object's pixels, at any depth, and one of them would decide.
+        const AgentModel& hand = *agents_[h];
+        const auto p = models::HandParams::from_vector(
+            Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t)));
+        const auto vertices = hand.spec().hand->forward(p).vertices;
+        ops::PenetrationInput sub = in;
+        sub.points.resize(static_cast<size_t>(vertices.rows()) * 3);
+        for (Eigen::Index i = 0; i < vertices.rows(); ++i)
+          for (int c = 0; c < 3; ++c) sub.points[static_cast<size_t>(i) * 3 + c] = static_cast<float>(vertices(i, c));
+        ops::RayContactOptions ro{cfg_.joint.ray_contact_weight, cfg_.joint.ray_contact_reach,
+                                  cfg_.joint.ray_contact_span, 0.004};
+        ro.hold = cfg_.joint.ray_contact_hold;
+        // Along the hand's viewing ray (through its vertices' mean), where its place in the image holds.
+        const Eigen::Vector3d mean = vertices.colwise().mean().transpose();
+        const Eigen::Vector3d u = (mean - shared_.sequence->intrinsics.camera().centre()).normalized();
+        const auto r = ops::ray_contact_loss(*sdf_, sub, u, ro);
+        ray += r.value;
+        if (r.active) ray_moves_.push_back({t, h, r.shift * r.ray});
+        if (ray_exclusive()) far[h] = !r.active;
+      }
     }
     return sum;
   }
@@ -369,7 +424,7 @@ class JointJob {
     AgentModel* side[2] = {find(io::Agent::kLeft), find(io::Agent::kRight)};
     const bool box = cfg_.joint.contact != "translation";
     // Without the object's mesh there is no surface term, so every wrist is pulled.
-    const bool only_beyond = cfg_.joint.contact == "surface_or_wrist" && !beyond_reach.empty();
+    const bool only_beyond = (cfg_.joint.contact == "surface_or_wrist" || ray_exclusive()) && !beyond_reach.empty();
     opt.variant = box ? ops::ContactVariant::kWristToBoxCentre : ops::ContactVariant::kTranslation;
     for (size_t slot = 0; slot < frames.size(); ++slot) {
       const int t = frames[slot];
@@ -438,6 +493,9 @@ class JointJob {
       a.put("adam/" + v.name + "/m", v.adam.m);
       a.put("adam/" + v.name + "/v", v.adam.v);
       a.put("adam/" + v.name + "/steps", std::vector<int64_t>{v.adam.step});
+      a.put("adam/" + v.name + "/shared/m", v.shared_adam.m);
+      a.put("adam/" + v.name + "/shared/v", v.shared_adam.v);
+      a.put("adam/" + v.name + "/shared/steps", std::vector<int64_t>{v.shared_adam.step});
     }
     a.set_meta({{"stage", "joint"},
                 {"agent", "all"},
@@ -454,6 +512,9 @@ class JointJob {
       v.adam.m = a.doubles("adam/" + v.name + "/m", v.adam.m.size());
       v.adam.v = a.doubles("adam/" + v.name + "/v", v.adam.v.size());
       v.adam.step = static_cast<int>(a.ints("adam/" + v.name + "/steps", 1)[0]);
+      v.shared_adam.m = a.doubles("adam/" + v.name + "/shared/m", v.shared_adam.m.size());
+      v.shared_adam.v = a.doubles("adam/" + v.name + "/shared/v", v.shared_adam.v.size());
+      v.shared_adam.step = static_cast<int>(a.ints("adam/" + v.name + "/shared/steps", 1)[0]);
     }
     return a.meta().value("iteration", 0);
   }
@@ -471,8 +532,14 @@ class JointJob {
   std::vector<float> object_canonical_;
   std::vector<FrameVectors> vectors_;
   std::vector<raster::Gaussians> cache_;
-  raster::Gaussians posed_;                         // the cached pose of the frame being rendered, shifted
-  std::vector<float> posed_download_;               // the posed centres read back when there is no cache
+  raster::Gaussians posed_;            // the cached pose of the frame being rendered, shifted
+  std::vector<float> posed_download_;  // the posed centres read back when there is no cache
+  struct RayMove {
+    int frame;
+    size_t agent;
+    Eigen::Vector3d shift;  // t* u: to the contact target
+  };
+  std::vector<RayMove> ray_moves_;                  // this step's targets of the contact in depth
   std::optional<ops::SdfGrid> sdf_;                 // the object's signed distance, when the penetration term is on
   bool depth_order_ = false;                        // the depth-order term is on and there is an object mesh
   std::map<int, std::vector<float>> object_depth_;  // frame -> [H, W] object mesh depth, +inf where none

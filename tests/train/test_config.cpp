@@ -189,6 +189,19 @@ TEST(TrainConfig, ErrorsNameTheFileAndTheField) {
       std::string::npos);
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface"}}}}, "f").joint.contact, "surface");
   EXPECT_EQ(config_from_json({{"joint", {{"contact", "surface_or_wrist"}}}}, "f").joint.contact, "surface_or_wrist");
+  EXPECT_NE(
+      config_error({{"joint", {{"ray_contact_weight", -2}}}}).find("'joint.ray_contact_weight' is -2, expected >= 0"),
+      std::string::npos);
+  EXPECT_NE(config_error({{"joint", {{"ray_contact_reach", 0}}}}).find("'joint.ray_contact_reach' is 0, expected > 0"),
+            std::string::npos);
+  EXPECT_NE(config_error({{"joint", {{"ray_contact_span", 2.5}}}})
+                .find("'joint.ray_contact_span' is 2.5, expected at most 1 m"),
+            std::string::npos);
+  EXPECT_NE(config_error({{"joint", {{"ray_contact_exclusive", 3}}}}).find("'joint.ray_contact_exclusive'"),
+            std::string::npos);
+  EXPECT_NE(config_error({{"joint", {{"lr_transl_shared", -1e-3}}}})
+                .find("'joint.lr_transl_shared' is -0.001, expected >= 0"),
+            std::string::npos);
   EXPECT_NE(config_error({{"joint", {{"depth_order_behind_weight", -1}}}})
                 .find("'joint.depth_order_behind_weight' is -1, expected >= 0"),
             std::string::npos);

@@ -5,7 +5,7 @@
 // far out as the exact ones were, with Γ moving alone (cached poses) and with Φ too (the centres'
 // gradients through the decoders). Depth is measured on the posed hand meshes against the object's
 // initial mesh, the surface the term uses. Then the surface contact with the wrist pull beyond its
-// reach (joint.contact "surface_or_wrist").
+// reach (joint.contact "surface_or_wrist"), and the contact in depth (joint.ray_contact_weight).
 #include <gtest/gtest.h>
 
 #include "handsplat/io/sequence.hpp"
@@ -122,19 +122,32 @@ TEST(JointPenetration, ExactHandsStayOutOfTheObject) {
 // cm off it; the left is moved 50 cm sideways, out of reach, and the image terms are off, so contact is
 // all that moves Γ. "surface" leaves the far hand where it is (no term reaches it); "surface_or_wrist" pulls it in and
 // gives the right hand exactly what "surface" gives it.
-TEST(JointContact, SurfaceOrWristPullsOnlyTheHandsBeyondReach) {
-  TempDir dir("joint_contact");
+// The exact box sequence of 6 frames with one hand's initial Γ moved by `shift` in every frame, written
+// to dir/seq (the exact one to dir/exact); returns it as written.
+io::Sequence exact_box_with_hand_moved(const TempDir& dir, io::Agent side, const Eigen::Vector3d& shift) {
   write_synthetic_sequence(dir.path() / "exact", exact_box_options(6));
   io::Sequence seq = io::load_sequence(dir.path() / "exact");
-  const Eigen::Vector3d away(0.5, 0, 0);
-  for (auto& g : seq.initial.left->transl) g += away;
+  for (auto& g : seq.initial.hand(side)->transl) g += shift;
   io::write_sequence(dir.path() / "seq", seq);
+  return seq;
+}
 
+// A short run whose stage 1 hands the initial parameters to stage 2 untouched.
+train::TrainConfig joint_only_config(int iterations, int batch_frames) {
   auto c = tiny_train_config(512);
   c.single.iterations = 6;
-  c.single.learn_frame_params = false;  // stage 1 hands these parameters to stage 2
-  c.joint.iterations = 40;
-  c.joint.batch_frames = 2;
+  c.single.learn_frame_params = false;
+  c.joint.iterations = iterations;
+  c.joint.batch_frames = batch_frames;
+  return c;
+}
+
+TEST(JointContact, SurfaceOrWristPullsOnlyTheHandsBeyondReach) {
+  TempDir dir("joint_contact");
+  const Eigen::Vector3d away(0.5, 0, 0);
+  const io::Sequence seq = exact_box_with_hand_moved(dir, io::Agent::kLeft, away);
+
+  auto c = joint_only_config(40, 2);
   c.joint.contact_weight = 5.0;
   c.joint.contact_reach = 0.1;  // the right hand is within it in every frame, the left in none
   c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background = 0;
@@ -168,6 +181,88 @@ TEST(JointContact, SurfaceOrWristPullsOnlyTheHandsBeyondReach) {
   EXPECT_GT(pulled_in, 1e-3);
   EXPECT_GT(near_moved, 0.0);              // the surface term does act on the grasping hand...
   EXPECT_EQ(either_right, surface_right);  // ...and alone, in both
+}
+
+}  // namespace
+}  // namespace handsplat::test
+
+namespace handsplat::test {
+namespace {
+
+// joint.ray_contact_weight end to end: the exact right hand moved 3 cm towards the camera along the
+// optical axis in every frame; the image terms, eq. 8 and the depth order off, so the contact in depth
+// (its proximal step) is all that moves Γ. Every hand-frame off the box moves along its viewing ray
+// towards contact (to it where it can touch the box along the ray, beside it otherwise) and not across
+// the ray, and every hand-frame inside the box past the hold (the right hand where it was behind the
+// box) keeps its Γ.
+TEST(JointContact, RayContactMovesHandsInDepthAlone) {
+  TempDir dir("joint_ray_contact");
+  // The camera of the synthetic sequences looks along +z.
+  const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
+  const io::Sequence seq = exact_box_with_hand_moved(dir, io::Agent::kRight, -0.03 * axis);
+  ASSERT_LT((seq.intrinsics.camera().rotation().row(2).transpose() - axis).norm(), 1e-12);
+
+  auto c = joint_only_config(60, -1);
+  c.joint.lr_transl = 1e-3;
+  c.joint.contact_weight = 0;
+  c.joint.weights.ssim = c.joint.weights.vgg = c.joint.weights.mask_in = c.joint.weights.mask_background = 0;
+  c.joint.weights.silhouette = 0;
+  c.joint.depth_order_weight = c.joint.depth_order_behind_weight = 0;
+  c.joint.penetration_weight = 0;
+  c.joint.ray_contact_weight = 50;
+  const auto a = joint_result(dir.path() / "seq", c, dir.path() / "ray");
+
+  const auto gamma = [](const std::vector<double>& track, int t) {
+    return Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(track.data() + t * kP + models::kGammaOffset));
+  };
+  const auto& obj = *seq.initial.object;
+  const ops::SdfGrid sdf(obj.mesh.vertices, obj.mesh.faces, {c.joint.penetration_grid, 2});
+  // The hand mesh's nearest vertex to the box's surface in frame t (negative inside), as the term sees it.
+  const auto nearest = [&](const std::vector<double>& track, io::Agent side, int t) {
+    ops::PenetrationInput in;
+    in.scale = obj.scale;
+    in.rotation = models::rodrigues_d(obj.rotation[t]);
+    in.translation = obj.translation[t];
+    const auto p =
+        models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(track.data() + t * kP));
+    const auto v = procedural_hand(side).forward(p).vertices;
+    double d = 1e9;
+    for (Eigen::Index i = 0; i < v.rows(); ++i) {
+      const Eigen::Vector3d x = v.row(i).transpose();
+      d = std::min(d, in.scale * sdf.sample(in.rotation.transpose() * (x - in.translation) / in.scale).distance);
+    }
+    return d;
+  };
+  const auto right0 = initial_hand(*seq.initial.right), left0 = initial_hand(*seq.initial.left);
+  const auto right = a.doubles("right/track"), left = a.doubles("left/track");
+  int kept = 0, closer = 0;
+  for (int t = 0; t < seq.num_frames(); ++t) {
+    for (auto [side, before, after] :
+         {std::tuple{io::Agent::kRight, &right0, &right}, {io::Agent::kLeft, &left0, &left}}) {
+      const Eigen::Vector3d d = gamma(*after, t) - gamma(*before, t);
+      const double d0 = nearest(*before, side, t), d1 = nearest(*after, side, t);
+      std::printf("frame %d %s: nearest %.2f -> %.2f mm, moved %.2f mm in depth\n", t,
+                  side == io::Agent::kRight ? "right" : "left", d0 * 1e3, d1 * 1e3, d.dot(axis) * 1e3);
+      // Nothing across the hand's viewing ray (through its vertices' mean): its place in the image holds.
+      const auto p =
+          models::HandParams::from_vector(Eigen::Map<const Eigen::Matrix<double, kP, 1>>(before->data() + t * kP));
+      const Eigen::Vector3d mean = procedural_hand(side).forward(p).vertices.colwise().mean().transpose();
+      const Eigen::Vector3d u = (mean - seq.intrinsics.camera().centre()).normalized();
+      EXPECT_LT((d - d.dot(u) * u).norm(), 1e-9) << "frame " << t;
+      if (d0 <= -c.joint.ray_contact_hold) {
+        // Inside past the hold (the right hand moved into the box where it was behind it): let go.
+        EXPECT_EQ(d.norm(), 0.0) << "frame " << t;
+        ++kept;
+      } else {
+        // Off the box: moved towards contact, and not more than Adam's last steps past it.
+        EXPECT_LT(std::abs(d1), std::abs(d0)) << "frame " << t;
+        EXPECT_GT(d1, -5e-3) << "frame " << t;
+        closer += d.norm() > 1e-4;
+      }
+    }
+  }
+  EXPECT_GT(kept, 0);
+  EXPECT_GE(closer, 6);
 }
 
 }  // namespace

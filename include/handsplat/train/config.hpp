@@ -161,6 +161,9 @@ struct JointStageConfig {
   // When > 0, Γ's rate decays log-linearly from lr_transl to this over the stage (the release
   // scripts: 2e-3 -> 2e-5); 0 = constant.
   double lr_transl_final = 0.0;
+  // When > 0, each hand's Γ also has one offset shared by every frame, stepped at this rate (on the
+  // same schedule) by the sum of the batch's Γ gradients; 0 = off.
+  double lr_transl_shared = 0.0;
   bool learn_global_orient = false;  // the released code also moves the hands' Φ
   double lr_global_orient = 1e-4;
   // "translation" (eq. 8), "wrist_to_box_centre" (released code) or "surface": the hand's nearest
@@ -171,6 +174,20 @@ struct JointStageConfig {
   std::string contact = "translation";
   double contact_weight = 1.0;  // λ8
   double contact_reach = 0.03;  // m, "surface" and "surface_or_wrist"
+  // Contact in depth, beside the term above: a hand off the object's mesh is moved along its viewing
+  // ray alone to where it would touch it (the nearer root), or, beside it, to the middle of its closest
+  // approach when that is within ray_contact_reach; one inside by less than ray_contact_hold is pushed
+  // back out, one deeper let go (ops/loss/ray_contact_loss.hpp). λ t*², applied as its proximal step
+  // after Adam's (a fraction 2λτ / (1 + 2λτ) of the way, τ Γ's rate). 0 = off: no profile takes it
+  // (docs/training.md, "Contact in depth").
+  double ray_contact_weight = 0.0;
+  double ray_contact_reach = 0.08;  // m
+  double ray_contact_span = 0.15;   // m searched each way along the ray (at most 1)
+  double ray_contact_hold = 0.005;  // m: a hand inside the mesh by less is pushed back out to its surface
+  // The eq. 8 / wrist-to-box-centre pull then acts only on the hands, per frame, that the contact in
+  // depth lets go of (inside the object past the hold, or beyond the reach); "surface_or_wrist" keeps
+  // its own choice.
+  bool ray_contact_exclusive = true;
   // Penetration: λ Σ over the hands' posed Gaussian centres inside the object of the squared depth
   // below its surface (signed distance of the object's mesh, sampled on a grid), mean over the batch's
   // frames. Keeps eq. 8 from pulling correct hands into the object. 0 = off.
