@@ -164,6 +164,30 @@ TEST_F(Reconstruct, ResumedRunGivesTheSameBitsAsAnUninterruptedOne) {
   EXPECT_EQ(s["metrics"]["joint"]["cd_h"], (*summary_)["metrics"]["joint"]["cd_h"]);
 }
 
+// The joint stage with the contact in depth (its proximal steps) and the shared Γ offset (its own Adam
+// moments, checkpointed): a run stopped in each stage and resumed gives the bits of an uninterrupted one.
+TEST_F(Reconstruct, ContactInDepthAndSharedOffsetResumeToTheSameBits) {
+  auto c = tiny_config();
+  c.joint.ray_contact_weight = 20;
+  c.joint.lr_transl_shared = 1e-3;
+  const fs::path ref = dir_->path() / "in_depth", out = dir_->path() / "in_depth-resumed";
+  const auto s = train::reconstruct(options(ref, c));
+  auto o = options(out, c);
+  o.stop_after = 7;
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  o.resume = true;  // stage 1 finishes, the joint stage stops at 7 of 10
+  EXPECT_THROW(train::reconstruct(o), train::Interrupted);
+  o.stop_after = -1;
+  const auto r = train::reconstruct(o);
+  expect_same_checkpoints(ref, out);
+  EXPECT_EQ(r["metrics"]["joint"]["cd_h"], s["metrics"]["joint"]["cd_h"]);
+  // The terms ran: the joint stage's curve logs the contact in depth.
+  bool logged = false;
+  for (const auto& row : train::CurveLog::read_csv(ref / "curves.csv").rows())
+    for (const auto& [name, value] : row.terms) logged |= row.series == "joint" && name == "ray_contact";
+  EXPECT_TRUE(logged);
+}
+
 // The object densified (passes after iterations 2, 5 and 8; a low threshold so every pass adds rows):
 // its count changes between checkpoints, and a run stopped mid-interval and resumed gives the bits of
 // an uninterrupted one, in parallel or in sequence.
