@@ -220,9 +220,7 @@ class JointJob {
               fmt::format("joint: gradient of {} (frame {}) is not finite at iteration {}", v.name, i / 3, it));
     for (auto& v : vectors_) {
       std::vector<double> values = v.values();
-      const double lr = v.column != kGamma               ? cfg_.joint.lr_global_orient
-                        : cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it)
-                                                         : cfg_.joint.lr_transl;
+      const double lr = v.column != kGamma ? cfg_.joint.lr_global_orient : transl_rate(it);
       dense_adam_step(values, v.grad, v.adam, lr);
       if (v.column == kGamma && cfg_.joint.lr_transl_shared > 0) {
         // One offset of every frame's Γ, stepped on the sum of the batch's gradients: a regressor's error
@@ -239,7 +237,7 @@ class JointJob {
     // λ‖Γ − Γ*‖² + ‖Γ − Γ_now‖² / (2τ), a fraction 2λτ / (1 + 2λτ) of the way to the target, exactly
     // along its ray. As a gradient through Adam, which scales each coordinate on its own, a pull along
     // a ray moved hands as far sideways as in depth.
-    const double tau = cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it) : cfg_.joint.lr_transl;
+    const double tau = transl_rate(it);
     const double fraction = 2 * cfg_.joint.ray_contact_weight * tau / (1 + 2 * cfg_.joint.ray_contact_weight * tau);
     for (const auto& [t, h, shift] : ray_moves_)
       for (int c = 0; c < 3; ++c) agents_[h]->track.row(t)[kGamma + c] += fraction * shift[c];
@@ -250,6 +248,8 @@ class JointJob {
   // once (the decoders are frozen) and shift the cached centres, instead of re-running the decoders for
   // every render. Skipped when Φ moves too, or when the cache would pass kMaxCacheBytes.
   static constexpr size_t kMaxCacheBytes = size_t(1) << 30;
+  // The contact in depth samples f every 4 mm before bisecting (bench_loss BM_RayContactOneHand).
+  static constexpr double kRayContactStep = 0.004;
   void build_pose_cache() {
     if (cfg_.joint.learn_global_orient) return;
     size_t n = 0;
@@ -290,6 +290,16 @@ class JointJob {
         "[joint] penetration: signed distance of the object's initial mesh ({} faces) on {}x{}x{} nodes, {:.2f} mm "
         "apart, built in {:.0f} ms",
         obj->mesh.num_faces(), sdf_->nodes()[0], sdf_->nodes()[1], sdf_->nodes()[2], sdf_->spacing() * 1e3, ms));
+  }
+
+  // The hand model posed by hand's current parameters in frame t.
+  static models::HandOutput posed_hand(const AgentModel& hand, int t) {
+    return hand.spec().hand->forward(models::HandParams::from_vector(
+        Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t))));
+  }
+  // Γ's rate at iteration it: constant, or on its log-linear schedule.
+  double transl_rate(int it) const {
+    return cfg_.joint.lr_transl_final > 0 ? transl_schedule_(it) : cfg_.joint.lr_transl;
   }
 
   bool surface_contact() const { return cfg_.joint.contact == "surface" || cfg_.joint.contact == "surface_or_wrist"; }
@@ -342,9 +352,7 @@ class JointJob {
       const cv::Mat& mask = masks[static_cast<size_t>(agents_[h]->spec().which)];
       if (mask.empty()) continue;
       const AgentModel& hand = *agents_[h];
-      const auto p = models::HandParams::from_vector(
-          Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t)));
-      const auto r = hand_depth_order(seq.intrinsics.camera(), hand.spec().hand->forward(p).vertices,
+      const auto r = hand_depth_order(seq.intrinsics.camera(), posed_hand(hand, t).vertices,
                                       hand.spec().hand->data().faces, mask, depth, front, occluded, back);
       sum += r.loss.value + r.behind.value;
       gamma[h] += r.v_transl;
@@ -387,16 +395,13 @@ class JointJob {
       if (ray_contact()) {
         // The hand model's posed mesh, not the Gaussians: stage 1's free centres let some of a misplaced
         // hand's splats wander over the object's pixels, at any depth, and one of them would decide.
-        const AgentModel& hand = *agents_[h];
-        const auto p = models::HandParams::from_vector(
-            Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(hand.track.row(t)));
-        const auto vertices = hand.spec().hand->forward(p).vertices;
+        const auto vertices = posed_hand(*agents_[h], t).vertices;
         ops::PenetrationInput sub = in;
         sub.points.resize(static_cast<size_t>(vertices.rows()) * 3);
         for (Eigen::Index i = 0; i < vertices.rows(); ++i)
           for (int c = 0; c < 3; ++c) sub.points[static_cast<size_t>(i) * 3 + c] = static_cast<float>(vertices(i, c));
         ops::RayContactOptions ro{cfg_.joint.ray_contact_weight, cfg_.joint.ray_contact_reach,
-                                  cfg_.joint.ray_contact_span, 0.004};
+                                  cfg_.joint.ray_contact_span, kRayContactStep};
         ro.hold = cfg_.joint.ray_contact_hold;
         // Along the hand's viewing ray (through its vertices' mean), where its place in the image holds.
         const Eigen::Vector3d mean = vertices.colwise().mean().transpose();
@@ -456,11 +461,7 @@ class JointJob {
       in.object_points.push_back(std::move(pts));
       for (int s = 0; s < 2; ++s) {
         Eigen::Vector3d wrist = centre;
-        if (side[s]) {
-          const auto p = models::HandParams::from_vector(
-              Eigen::Map<const Eigen::Matrix<double, models::kNumParams, 1>>(side[s]->track.row(t)));
-          wrist = side[s]->spec().hand->forward(p).joints21.row(0).transpose();
-        }
+        if (side[s]) wrist = posed_hand(*side[s], t).joints21.row(0).transpose();
         (s == 0 ? in.left_wrist : in.right_wrist).push_back(wrist);
       }
     }

@@ -129,7 +129,6 @@ RayContactResult ray_contact_loss(const SdfGrid& sdf, const PenetrationInput& in
       r.closest = std::min(r.closest, v[i]);
       if ((v[i] <= 0) == off) root_step[side] = k;
     }
-  const size_t lowest = static_cast<size_t>(std::min_element(v.begin(), v.end()) - v.begin());
   if (root_step[0] || root_step[1]) {
     double best = std::numeric_limits<double>::infinity();
     for (int side = 0; side < 2; ++side) {
@@ -144,6 +143,7 @@ RayContactResult ray_contact_loss(const SdfGrid& sdf, const PenetrationInput& in
   } else if (!off) {
     return r;  // within the hold but no way out within the span
   } else {
+    const size_t lowest = static_cast<size_t>(std::min_element(v.begin(), v.end()) - v.begin());
     const double lo = lowest > 0 ? t[lowest - 1] : t[lowest], hi = lowest + 1 < t.size() ? t[lowest + 1] : t[lowest];
     r.closest = std::min(r.closest, refine_minimum(f, lo, hi));
     if (!(r.closest < o.reach)) return r;
